@@ -1,0 +1,30 @@
+# Two entry points, both self-contained on a machine with nothing but Python 3:
+#   make demo  -> creates .venv, installs acc_sumo, runs the paper's ACC comparison
+#   make test  -> same set-up, runs the test suite (pytest, ruff, mypy)
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: test demo lint clean venv
+
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+demo: $(STAMP)
+	$(BIN)/acc-sumo demo
+
+lint: $(STAMP)
+	$(BIN)/ruff check acc_sumo tests
+	$(BIN)/mypy
+
+clean:
+	rm -rf $(VENV) build *.egg-info .pytest_cache .mypy_cache .ruff_cache

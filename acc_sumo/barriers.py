@@ -1,0 +1,221 @@
+"""Goal and safety functions with their values, gradients and Lie derivatives.
+
+Convention (the paper's): a goal set is ``S_G = {h_G <= 0}`` and a safe set is
+``S_S = {h_S <= 0}``. Ames et al. write barriers with ``h >= 0`` safe; here they are
+negated so that every safety function has the paper's sign, and the Ames controller
+negates back.
+
+Each function provides ``value_grad(x) -> (h, dh/dx)`` on a single state (n,) or on a
+stack (N, n). Lie derivatives along a model are
+
+    L_f h(x) = dh/dx . f(x),    L_g h(x) = dh/dx . g(x)     (row of length m)
+
+and are computed by :func:`lie` (the same code for every function and model).
+
+ACC functions (state ``x = [v_f, v_l, D]``, SPEC sections 3-5), with ``c = u_max/M`` the
+drag-free full-braking deceleration ``c_d a_g``:
+
+- speed goal     ``h_G = (v_f - v_d)^2``
+- headway        ``h_S = tau_d v_f - D``                          (the paper's)
+- optimal        ``h_S = tau_d v_f - D + s^2/(2c)``, ``s = max(0, v_f - v_l - tau_d c)``
+                 (minus Ames' ``h_F^o``: the exact minimum of ``D - tau_d v_f`` along
+                 full braking with the lead at constant speed; C^1)
+- conservative   ``h_S = tau_d v_f - D + (v_f - v_l)^2/(2c)``     (minus Ames' ``h_F^c``)
+- rss            ``h_S = tau_d v_f - D + v_f^2/(2 b_f) - v_l^2/(2 b_l)``
+                 (lead-braking aware; ``b_f`` the follower's guaranteed braking,
+                 ``b_l = a_l a_g`` the lead's worst braking)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, NamedTuple, Protocol
+
+import numpy as np
+
+from .errors import ConfigError, check_choice, check_positive
+from .models import AccParams, ControlAffineModel
+
+__all__ = [
+    "ACC_BARRIERS",
+    "CallableFunction",
+    "ConservativeBarrier",
+    "HeadwayBarrier",
+    "LieValue",
+    "OptimalBarrier",
+    "RssBarrier",
+    "ScalarFunction",
+    "SpeedGoal",
+    "acc_barrier",
+    "lie",
+]
+
+
+class ScalarFunction(Protocol):
+    """A goal or safety function: value and gradient; ``name`` labels QP rows."""
+
+    name: str
+
+    def value_grad(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+class LieValue(NamedTuple):
+    """``h``, ``L_f h`` and ``L_g h`` (shape (m,) or (N, m)) at a state."""
+
+    h: Any
+    Lf: Any
+    Lg: np.ndarray
+
+
+def lie(fn: ScalarFunction, model: ControlAffineModel, x: np.ndarray, **w: Any) -> LieValue:
+    """Value and Lie derivatives of ``fn`` along ``model`` at ``x`` (single or stacked).
+
+    ``L_f h = grad . f(x, **w)`` and ``L_g h = grad . g(x)``.
+    """
+    x = np.asarray(x, dtype=float)
+    h, grad = fn.value_grad(x)
+    fx = model.f(x, **w)
+    gx = model.g(x)
+    Lf = np.einsum("...i,...i->...", grad, fx)
+    Lg = np.einsum("...i,...ij->...j", grad, gx)
+    return LieValue(h, Lf, Lg)
+
+
+def _split(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    x = np.asarray(x, dtype=float)
+    if x.shape[-1] != 3:
+        raise ConfigError(f"ACC state must have 3 entries [v_f, v_l, D], got shape {x.shape}")
+    return x[..., 0], x[..., 1], x[..., 2]
+
+
+def _stack(*cols: Any) -> np.ndarray:
+    cols_b = np.broadcast_arrays(*[np.asarray(c, dtype=float) for c in cols])
+    return np.stack(cols_b, axis=-1)
+
+
+@dataclass(frozen=True)
+class SpeedGoal:
+    """``h_G = (v_f - v_d)^2``; gradient ``[2 (v_f - v_d), 0, 0]``."""
+
+    v_d: float = 22.0
+    name: str = "speed"
+
+    def value_grad(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        vf, _, _ = _split(x)
+        e = vf - self.v_d
+        return e * e, _stack(2.0 * e, 0.0 * e, 0.0 * e)
+
+
+@dataclass(frozen=True)
+class HeadwayBarrier:
+    """The paper's ``h_S = tau_d v_f - D``; gradient ``[tau_d, 0, -1]``."""
+
+    tau_d: float = 1.8
+    name: str = "headway"
+
+    def value_grad(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        vf, _, D = _split(x)
+        z = 0.0 * vf
+        return self.tau_d * vf - D, _stack(self.tau_d + z, z, z - 1.0)
+
+
+@dataclass(frozen=True)
+class OptimalBarrier:
+    """Minus Ames' optimal barrier: ``tau_d v_f - D + s^2/(2c)``, ``s = max(0, v_f - v_l - tau_d c)``.
+
+    Gradient ``[tau_d + s/c, -s/c, -1]`` (continuous: the function is C^1).
+    """
+
+    tau_d: float = 1.8
+    c: float = 0.25 * 9.81
+    name: str = "optimal"
+
+    def value_grad(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        vf, vl, D = _split(x)
+        s = np.maximum(0.0, vf - vl - self.tau_d * self.c)
+        h = self.tau_d * vf - D + s * s / (2.0 * self.c)
+        return h, _stack(self.tau_d + s / self.c, -s / self.c, 0.0 * vf - 1.0)
+
+
+@dataclass(frozen=True)
+class ConservativeBarrier:
+    """Minus Ames' conservative barrier: ``tau_d v_f - D + (v_f - v_l)^2/(2c)``.
+
+    Gradient ``[tau_d + (v_f - v_l)/c, -(v_f - v_l)/c, -1]``. It is ``>=`` the optimal one.
+    """
+
+    tau_d: float = 1.8
+    c: float = 0.25 * 9.81
+    name: str = "conservative"
+
+    def value_grad(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        vf, vl, D = _split(x)
+        e = vf - vl
+        h = self.tau_d * vf - D + e * e / (2.0 * self.c)
+        return h, _stack(self.tau_d + e / self.c, -e / self.c, 0.0 * vf - 1.0)
+
+
+@dataclass(frozen=True)
+class RssBarrier:
+    """Lead-braking-aware barrier ``tau_d v_f - D + v_f^2/(2 b_f) - v_l^2/(2 b_l)``.
+
+    Gradient ``[tau_d + v_f/b_f, -v_l/b_l, -1]``. On its boundary, full braking
+    (deceleration ``>= b_f``) gives ``hdot <= -tau_d b_f < 0`` for every lead
+    deceleration up to ``b_l`` (with ``v_l > 0``), so the paper's feasibility
+    assumption holds for it (SPEC section 5).
+    """
+
+    tau_d: float = 1.8
+    b_f: float = 0.25 * 9.81
+    b_l: float = 0.3 * 9.81
+    name: str = "rss"
+
+    def value_grad(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        vf, vl, D = _split(x)
+        h = self.tau_d * vf - D + vf * vf / (2.0 * self.b_f) - vl * vl / (2.0 * self.b_l)
+        return h, _stack(self.tau_d + vf / self.b_f, -vl / self.b_l, 0.0 * vf - 1.0)
+
+
+@dataclass(frozen=True)
+class CallableFunction:
+    """A goal or safety function for any model from ``value_and_grad(x) -> (h, grad)``.
+
+    ``n_states`` is checked against the gradient's length at every call.
+    """
+
+    value_and_grad: Callable[[np.ndarray], tuple[Any, Any]]
+    n_states: int
+    name: str = "custom"
+
+    def value_grad(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        h, grad = self.value_and_grad(np.asarray(x, dtype=float))
+        grad = np.asarray(grad, dtype=float)
+        if grad.shape[-1] != self.n_states:
+            raise ConfigError(
+                f"{self.name}: gradient must have {self.n_states} entries, got {grad.shape}"
+            )
+        return np.asarray(h, dtype=float), grad
+
+
+#: names accepted by :func:`acc_barrier`
+ACC_BARRIERS = ("headway", "optimal", "conservative", "rss")
+
+
+def acc_barrier(name: str, params: AccParams, *, b_f: float | None = None) -> ScalarFunction:
+    """The ACC safety function called ``name`` (one of :data:`ACC_BARRIERS`).
+
+    ``c = u_max / M`` for optimal and conservative (Ames' drag-free braking);
+    for rss, ``b_f`` defaults to ``u_max / M`` (drag only adds braking, so full braking
+    decelerates at least that much) and ``b_l = a_l a_g``.
+    """
+    check_choice("barrier", name, ACC_BARRIERS)
+    c = params.brake_decel
+    if name == "headway":
+        return HeadwayBarrier(params.tau_d)
+    if name == "optimal":
+        return OptimalBarrier(params.tau_d, c)
+    if name == "conservative":
+        return ConservativeBarrier(params.tau_d, c)
+    bf = c if b_f is None else check_positive("b_f", b_f)
+    return RssBarrier(params.tau_d, bf, params.lead_brake)
