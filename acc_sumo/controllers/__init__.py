@@ -1,0 +1,24 @@
+"""Controllers: plain data in (state arrays, lead acceleration), a result record out.
+
+- :class:`FxtCbfQp` / :class:`GeneralFxtCbfQp`: the paper's QP (``QP gen``), faithful by
+  default, with an optional recovery bound;
+- :class:`NoSlackFxtQp`: the slack-free fixed-time baseline (``QP 1d old FxTS``);
+- :class:`AmesCbfQp`: Ames et al.'s CLF-CBF QP.
+"""
+
+from .ames import AMES_BARRIERS, AmesCbfQp
+from .base import STATUS_OPTIMAL, BatchResult, ControlResult, Controller
+from .fxt_cbf import FxtCbfQp, GeneralFxtCbfQp
+from .no_slack import NoSlackFxtQp
+
+__all__ = [
+    "AMES_BARRIERS",
+    "STATUS_OPTIMAL",
+    "AmesCbfQp",
+    "BatchResult",
+    "ControlResult",
+    "Controller",
+    "FxtCbfQp",
+    "GeneralFxtCbfQp",
+    "NoSlackFxtQp",
+]

@@ -1,0 +1,94 @@
+"""The CLF-CBF QP of Ames et al. (TAC 2017) for the ACC, with its three barriers.
+
+Decision ``z = [u, delta]`` (the solver sees ``a = u/M``)::
+
+    min  ((u - F_r)/M)^2 + p_sc delta^2
+    s.t. L_f V + L_g V u + eps V <= delta,           V = (v_f - v_d)^2     (relaxed CLF)
+         L_f h + L_g h u + gamma h >= 0,            h >= 0 safe           (zeroing CBF)
+         -u_max <= u <= u_max
+
+Barriers ``h`` (Ames' sign, ``>= 0`` safe): headway ``D - tau_d v_f``; optimal
+``h_F^o``; conservative ``h_F^c`` (SPEC section 4). They are implemented once in
+:mod:`acc_sumo.barriers` with the paper's sign (``h_S = -h``), so the CBF row is written
+here as ``L_g h_S u <= -L_f h_S - gamma h_S``. The CBF row has no slack: where it cannot be
+met within the input bounds the QP is infeasible, which is a status, and the fallback
+input (full braking) is applied.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..barriers import SpeedGoal, acc_barrier, lie
+from ..errors import ConfigError, check_choice, check_positive
+from ..models import AccModel, AccParams
+from ..qp.cvxpy_clarabel import CvxpyClarabelQP
+from ._common import check_state, make_result, solve_each
+from .base import BatchResult, ControlResult
+
+__all__ = ["AMES_BARRIERS", "AmesCbfQp"]
+
+#: barrier names the Ames controller accepts
+AMES_BARRIERS = ("headway", "optimal", "conservative")
+
+
+class AmesCbfQp:
+    """Ames et al.'s ACC controller. ``solve(x, a_L=0.0)`` with ``x = [v_f, v_l, D]``.
+
+    Args:
+        params: ACC parameters (paper defaults).
+        barrier: "headway", "optimal" (default) or "conservative".
+        eps: CLF rate [1/s], > 0.
+        gamma: CBF rate [1/s], > 0.
+        p_sc: weight of the CLF slack, > 0 (small values make the follower stall short
+            of v_d).
+    """
+
+    def __init__(
+        self,
+        params: AccParams | None = None,
+        barrier: str = "optimal",
+        eps: float = 10.0,
+        gamma: float = 1.0,
+        p_sc: float = 1.0,
+        solver_options: dict[str, Any] | None = None,
+    ) -> None:
+        self.params = params if params is not None else AccParams()
+        if not isinstance(self.params, AccParams):
+            raise ConfigError(f"params must be an AccParams, got {type(self.params).__name__}")
+        self.barrier = check_choice("barrier", barrier, AMES_BARRIERS)
+        self.eps = check_positive("eps", eps)
+        self.gamma = check_positive("gamma", gamma)
+        self.p_sc = check_positive("p_sc", p_sc)
+        self.model = AccModel(self.params)
+        self.goal = SpeedGoal(self.params.v_d)
+        self.safety = acc_barrier(self.barrier, self.params)
+        self.name = f"ames[{self.barrier}]"
+        self.n_goal, self.n_safe, self.n_inputs = 1, 0, 1
+        M, um = self.params.M, self.params.u_max
+        H = np.array([2.0, 2.0 * self.p_sc])
+        G_fixed = np.array([[M, 0.0], [-M, 0.0]])
+        self.qp = CvxpyClarabelQP(H, 2, G_fixed, np.array([um, um]), solver_options)
+        self.fixed_names = ("u_max", "u_min")
+        self.row_names = ("clf:speed", f"cbf:{self.barrier}")
+
+    def is_dpp(self) -> bool:
+        return self.qp.is_dpp()
+
+    def solve(self, x: Any, a_L: float = 0.0) -> ControlResult:
+        x = check_state(x, 3)
+        M = self.params.M
+        V, LfV, LgV = lie(self.goal, self.model, x, a_L=a_L)
+        hS, Lfh, Lgh = lie(self.safety, self.model, x, a_L=a_L)
+        G = np.array([[float(LgV[0]) * M, -1.0], [float(Lgh[0]) * M, 0.0]])
+        h = np.array([-LfV - self.eps * V, -Lfh - self.gamma * hS])
+        q = np.array([-2.0 * self.params.drag(x[0]) / M, 0.0])
+        sol = self.qp.solve(G, h, q)
+        return make_result(
+            sol, self.model, x, 1, 1, 0, self.row_names, self.fixed_names, V, hS
+        )
+
+    def solve_batch(self, X: Any, a_L: Any = 0.0) -> BatchResult:
+        return solve_each(self, X, 3, a_L=a_L)

@@ -1,0 +1,199 @@
+"""The paper's QP (eq. ``QP gen``): fixed-time CLF rows and zeroing-CBF rows with slacks.
+
+Decision ``z = [v, delta1, delta2]`` with ``v = u / s`` the input in solver units
+(``s = model.input_scale``; for the ACC, ``v = u/M`` in m/s^2), one ``delta1_j`` per goal
+function and one ``delta2_k`` per safety function::
+
+    min  1/2 sum_i w_u_i u_i^2 + 1/2 sum_j w1_j delta1_j^2 + 1/2 sum_k w2_k delta2_k^2
+         + sum_j q1_j delta1_j
+    s.t. A_u u <= b_u                                                       (C1 cont const)
+         L_f h_Gj + L_g h_Gj u <= delta1_j h_Gj - a1 max(0,h_Gj)^g1
+                                  - a2 max(0,h_Gj)^g2                      (C2 stab const)
+         L_f h_Sk + L_g h_Sk u <= -delta2_k h_Sk                            (C3 safe const)
+    with a1 = a2 = mu pi / (2 T_ud), g1 = 1 + 1/mu, g2 = 1 - 1/mu.
+
+Both slacks are free, which makes the QP feasible on ``S_S \\ S_G`` (Lemma "QP
+feasibility"); this is the faithful default.
+
+Recovery (this project's option, SPEC section 5): while ``h_Sk > 0`` (outside the safe
+set) the row ``delta2_k >= delta_min`` is added, so that ``hdot_Sk <= -delta_min h_Sk``:
+``h_Sk`` returns toward the set at least exponentially at rate ``delta_min``
+(``recovery_rate``, 1/s). If that makes the QP infeasible, the status says so and the
+model's fallback input (full braking for the ACC) is applied.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from ..barriers import ScalarFunction, SpeedGoal, acc_barrier, lie
+from ..errors import ConfigError, check_positive
+from ..fxts import fixed_time_gains
+from ..models import AccModel, AccParams, ControlAffineModel
+from ..qp.cvxpy_clarabel import CvxpyClarabelQP
+from ._common import check_state, make_result, solve_each, weight_vector
+from .base import BatchResult, ControlResult
+
+__all__ = ["FxtCbfQp", "GeneralFxtCbfQp"]
+
+
+class GeneralFxtCbfQp:
+    """``QP gen`` for any control-affine model and any number of goal and safety rows.
+
+    Args:
+        model: the control-affine model (f, g, input polytope, input scale, fallback).
+        goals: goal functions ``h_G`` (``<= 0`` reached), one slack ``delta1`` each.
+        safeties: safety functions ``h_S`` (``<= 0`` safe), one slack ``delta2`` each.
+        T_ud: user-defined convergence time [s], > 0.
+        mu: fixed-time exponent parameter, > 1.
+        w_u: input weight(s) in 1/(input unit)^2, > 0 (scalar or one per input).
+        w1, w2: slack weights, > 0 (scalar or one per row).
+        q1: linear weight on delta1, > 0 (scalar or one per goal row).
+        recovery: add ``delta2_k >= recovery_rate`` while ``h_Sk > 0`` (off = faithful).
+        recovery_rate: ``delta_min`` [1/s], > 0.
+        solver_options: passed to Clarabel through cvxpy.
+    """
+
+    def __init__(
+        self,
+        model: ControlAffineModel,
+        goals: Sequence[ScalarFunction],
+        safeties: Sequence[ScalarFunction],
+        *,
+        T_ud: float = 10.0,
+        mu: float = 5.0,
+        w_u: Any = 1.0,
+        w1: Any = 1.0,
+        w2: Any = 1.0,
+        q1: Any = 1.0,
+        recovery: bool = False,
+        recovery_rate: float = 0.5,
+        solver_options: dict[str, Any] | None = None,
+        name: str = "fxt_cbf",
+    ) -> None:
+        if not isinstance(recovery, bool):
+            raise ConfigError(f"recovery must be True or False, got {recovery!r}")
+        self.model = model
+        self.goals = tuple(goals)
+        self.safeties = tuple(safeties)
+        self.n_goal, self.n_safe = len(self.goals), len(self.safeties)
+        m = self.n_inputs = int(model.n_inputs)
+        self.a1, self.a2, self.g1, self.g2 = fixed_time_gains(T_ud, mu)
+        self.T_ud, self.mu = float(T_ud), float(mu)
+        self.w_u = weight_vector("w_u", w_u, m)
+        self.w1 = weight_vector("w1", w1, self.n_goal)
+        self.w2 = weight_vector("w2", w2, self.n_safe)
+        self.q1 = weight_vector("q1", q1, self.n_goal)
+        self.recovery = recovery
+        self.recovery_rate = check_positive("recovery_rate", recovery_rate)
+        self.name = name
+        s = np.asarray(model.input_scale, dtype=float)
+        H = np.concatenate([self.w_u * s * s, self.w1, self.w2])
+        self._q = np.concatenate([np.zeros(m), self.q1, np.zeros(self.n_safe)])
+        self.n_z = H.size
+        A_u = np.asarray(model.A_u, dtype=float)
+        G_fixed = np.hstack([A_u * s[None, :], np.zeros((A_u.shape[0], self.n_z - m))])
+        n_rows = self.n_goal + 2 * self.n_safe
+        self.qp = CvxpyClarabelQP(H, n_rows, G_fixed, model.b_u, solver_options)
+        self.fixed_names = tuple(
+            _input_row_name(A_u[i]) if m == 1 else f"input[{i}]" for i in range(A_u.shape[0])
+        )
+        self.row_names = (
+            tuple(f"goal:{g.name}" for g in self.goals)
+            + tuple(f"safe:{b.name}" for b in self.safeties)
+            + tuple(f"recovery:{b.name}" for b in self.safeties)
+        )
+
+    def is_dpp(self) -> bool:
+        """True: the cvxpy problem is compiled once and refilled at every call."""
+        return self.qp.is_dpp()
+
+    def rows(self, x: np.ndarray, **w: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The parametric rows ``G z <= h`` at ``x``, and the goal and safety values."""
+        m, nG, nS = self.n_inputs, self.n_goal, self.n_safe
+        s = np.asarray(self.model.input_scale, dtype=float)
+        G = np.zeros((nG + 2 * nS, self.n_z))
+        h = np.zeros(nG + 2 * nS)
+        hG = np.zeros(nG)
+        hS = np.zeros(nS)
+        for j, goal in enumerate(self.goals):
+            val, Lf, Lg = lie(goal, self.model, x, **w)
+            hG[j] = val
+            pos = max(0.0, float(val))
+            G[j, :m] = np.asarray(Lg) * s
+            G[j, m + j] = -val
+            h[j] = -Lf - self.a1 * pos**self.g1 - self.a2 * pos**self.g2
+        for k, bar in enumerate(self.safeties):
+            val, Lf, Lg = lie(bar, self.model, x, **w)
+            hS[k] = val
+            r = nG + k
+            G[r, :m] = np.asarray(Lg) * s
+            G[r, m + nG + k] = val
+            h[r] = -Lf
+            rr = nG + nS + k
+            if self.recovery and val > 0:
+                G[rr, m + nG + k] = -1.0
+                h[rr] = -self.recovery_rate
+            else:  # inactive: 0 <= 1
+                h[rr] = 1.0
+        return G, h, hG, hS
+
+    def solve(self, x: Any, **w: Any) -> ControlResult:
+        """Solve the QP at state ``x`` (exogenous signals ``w``, e.g. ``a_L`` for the ACC)."""
+        x = check_state(x, self.model.n_states)
+        G, h, hG, hS = self.rows(x, **w)
+        sol = self.qp.solve(G, h, self._q)
+        return make_result(
+            sol, self.model, x, self.n_inputs, self.n_goal, self.n_safe,
+            self.row_names, self.fixed_names, hG, hS,
+        )
+
+    def solve_batch(self, X: Any, **w: Any) -> BatchResult:
+        """One :meth:`solve` per row of ``X`` (N, n); ``w`` entries may be arrays (N,)."""
+        return solve_each(self, X, self.model.n_states, **w)
+
+
+def _input_row_name(row: np.ndarray) -> str:
+    return "u_max" if row[0] > 0 else "u_min"
+
+
+class FxtCbfQp(GeneralFxtCbfQp):
+    """The paper's QP for the ACC: speed goal ``(v_f - v_d)^2`` and one safety row.
+
+    ``barrier`` in {"headway" (the paper's, default), "optimal", "conservative", "rss"};
+    defaults reproduce the paper (faithful: free ``delta2``, no recovery). Weights are in
+    the paper's units: ``w_u`` multiplies ``u^2`` with ``u`` in newtons (default
+    ``2/M^2``, i.e. ``(u/M)^2`` in the cost). ``solve(x, a_L=0.0)`` with
+    ``x = [v_f, v_l, D]`` and the lead acceleration ``a_L`` [m/s^2].
+    """
+
+    def __init__(
+        self,
+        params: AccParams | None = None,
+        T_ud: float = 10.0,
+        mu: float = 5.0,
+        w_u: float | None = None,
+        w1: float = 1.0,
+        w2: float = 1.0,
+        q1: float = 1.0,
+        barrier: str = "headway",
+        recovery: bool = False,
+        recovery_rate: float = 0.5,
+        solver_options: dict[str, Any] | None = None,
+    ) -> None:
+        self.params = params if params is not None else AccParams()
+        if not isinstance(self.params, AccParams):
+            raise ConfigError(f"params must be an AccParams, got {type(self.params).__name__}")
+        self.barrier = barrier
+        bar = acc_barrier(barrier, self.params)
+        w_u = 2.0 / self.params.M**2 if w_u is None else w_u
+        tag = f"fxt_cbf[{barrier}{',recovery' if recovery else ''}]"
+        super().__init__(
+            AccModel(self.params), [SpeedGoal(self.params.v_d)], [bar],
+            T_ud=T_ud, mu=mu, w_u=w_u, w1=w1, w2=w2, q1=q1,
+            recovery=recovery, recovery_rate=recovery_rate,
+            solver_options=solver_options, name=tag,
+        )
