@@ -1,0 +1,121 @@
+"""The paper's ACC comparison with the numpy integrator (what ``make demo`` runs for now).
+
+Scenario (paper section "Adaptive Cruise Control Problem"): lead at ``v_l(0) = 10 m/s``
+(constant speed unless a lead profile is given), ``D(0) = 150 m``, ``v_f(0)`` in
+``[17, 27] m/s``, ``dt = 0.01 s``, 20 s. Controllers (:data:`PAPER_CONTROLLERS`), all with
+their default weights, nothing tuned per controller:
+
+- ``paper``: the paper's QP, faithful (headway barrier, free slack, no recovery);
+- ``paper+optimal+recovery`` and ``paper+rss+recovery``: the paper's QP with a safe
+  barrier and the recovery bound ``delta2 >= 0.5`` while outside;
+- ``ames-headway``, ``ames-optimal``, ``ames-conservative``: Ames et al.'s CLF-CBF QP;
+- ``no-slack``: the 2019-style baseline without slack.
+
+Each run is built from ``(label, vf0)`` inside the worker process, so runs parallelise
+over processes without pickling solvers.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any
+
+import pandas as pd
+
+from .controllers import AmesCbfQp, FxtCbfQp, NoSlackFxtQp
+from .errors import check_choice, check_range
+from .metrics import trace_metrics
+from .models import AccParams
+from .simulate import simulate_acc
+
+__all__ = ["PAPER_CONTROLLERS", "SUMMARY_COLUMNS", "make_controller", "run_paper_study"]
+
+#: label -> (controller class name, keyword arguments)
+PAPER_CONTROLLERS: dict[str, tuple[str, dict[str, Any]]] = {
+    "paper": ("FxtCbfQp", {}),
+    "paper+optimal+recovery": ("FxtCbfQp", {"barrier": "optimal", "recovery": True}),
+    "paper+rss+recovery": ("FxtCbfQp", {"barrier": "rss", "recovery": True}),
+    "ames-headway": ("AmesCbfQp", {"barrier": "headway"}),
+    "ames-optimal": ("AmesCbfQp", {"barrier": "optimal"}),
+    "ames-conservative": ("AmesCbfQp", {"barrier": "conservative"}),
+    "no-slack": ("NoSlackFxtQp", {}),
+}
+
+_CLASSES: dict[str, Callable[..., Any]] = {
+    "FxtCbfQp": FxtCbfQp, "AmesCbfQp": AmesCbfQp, "NoSlackFxtQp": NoSlackFxtQp,
+}
+
+#: columns of the table printed by the demo and written to the README
+SUMMARY_COLUMNS = [
+    "controller", "vf0", "left_safe_set", "max_h_S", "min_gap_m", "collided",
+    "collision_time_s", "reach_time_s", "reached_within_T_ud", "infeasible_steps",
+    "fallback_steps", "energy_a2",
+]
+
+
+def make_controller(label: str, params: AccParams | None = None) -> Any:
+    """A fresh controller for one of :data:`PAPER_CONTROLLERS`."""
+    check_choice("controller", label, PAPER_CONTROLLERS)
+    cls, kwargs = PAPER_CONTROLLERS[label]
+    return _CLASSES[cls](params if params is not None else AccParams(), **kwargs)
+
+
+def _one_run(args: tuple[str, float, float, float, float]) -> tuple[dict[str, Any], pd.DataFrame]:
+    label, vf0, vl0, D0, horizon = args
+    params = AccParams()
+    ctrl = make_controller(label, params)
+    df = simulate_acc(ctrl, vf0, vl0=vl0, D0=D0, horizon=horizon)
+    row = {"controller": label, "vf0": vf0, **trace_metrics(df, params)}
+    df.insert(0, "vf0", vf0)
+    df.insert(0, "controller", label)
+    return row, df
+
+
+def run_paper_study(
+    controllers: Sequence[str] | None = None,
+    vf0s: Sequence[float] = tuple(float(v) for v in range(17, 28)),
+    *,
+    vl0: float = 10.0,
+    D0: float = 150.0,
+    horizon: float = 20.0,
+    workers: int | None = None,
+    progress: bool = True,
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Run every (controller, v_f(0)) pair; return (metrics per run, concatenated traces)."""
+    labels = list(controllers) if controllers is not None else list(PAPER_CONTROLLERS)
+    for lb in labels:
+        check_choice("controller", lb, PAPER_CONTROLLERS)
+    for v in vf0s:
+        check_range("vf0", v, 0.0, 60.0)
+    jobs = [(lb, float(v), vl0, D0, horizon) for lb in labels for v in vf0s]
+    n_workers = workers if workers is not None else min(len(jobs), os.cpu_count() or 1)
+    rows: list[dict[str, Any]] = []
+    traces: list[pd.DataFrame] = []
+    t0 = time.perf_counter()
+
+    def tick(i: int) -> None:
+        if progress:
+            el = time.perf_counter() - t0
+            eta = el / i * (len(jobs) - i)
+            print(f"\r  runs {i}/{len(jobs)}  elapsed {el:5.0f} s  eta {eta:5.0f} s",
+                  end="", file=sys.stderr, flush=True)
+
+    if n_workers <= 1:
+        for i, job in enumerate(jobs, 1):
+            r, d = _one_run(job)
+            rows.append(r)
+            traces.append(d)
+            tick(i)
+    else:
+        with ProcessPoolExecutor(max_workers=n_workers) as pool:
+            for i, (r, d) in enumerate(pool.map(_one_run, jobs), 1):
+                rows.append(r)
+                traces.append(d)
+                tick(i)
+    if progress:
+        print(file=sys.stderr)
+    return pd.DataFrame(rows), pd.concat(traces, ignore_index=True)
