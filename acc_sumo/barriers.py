@@ -55,7 +55,8 @@ __all__ = [
 class ScalarFunction(Protocol):
     """A goal or safety function: value and gradient; ``name`` labels QP rows."""
 
-    name: str
+    @property
+    def name(self) -> str: ...
 
     def value_grad(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
 
@@ -122,7 +123,9 @@ class HeadwayBarrier:
 
 @dataclass(frozen=True)
 class OptimalBarrier:
-    """Minus Ames' optimal barrier: ``tau_d v_f - D + s^2/(2c)``, ``s = max(0, v_f - v_l - tau_d c)``.
+    """Minus Ames' optimal barrier: ``tau_d v_f - D + s^2/(2c)``.
+
+    Here ``s = max(0, v_f - v_l - tau_d c)``.
 
     Gradient ``[tau_d + s/c, -s/c, -1]`` (continuous: the function is C^1).
     """

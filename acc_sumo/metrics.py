@@ -46,13 +46,27 @@ from .models import AccParams
 __all__ = ["METRIC_UNITS", "trace_metrics"]
 
 METRIC_UNITS: dict[str, str] = {
-    "left_safe_set": "bool", "max_h_S": "m", "time_outside_s": "s", "min_gap_m": "m",
-    "min_time_headway_s": "s", "collided": "bool", "collision_time_s": "s",
-    "reach_time_s": "s", "reached_within_T_ud": "bool", "final_speed_error": "m/s",
-    "energy_u2": "N^2 s", "energy_a2": "m^2/s^3", "saturation_fraction": "-",
-    "rms_jerk": "m/s^3", "infeasible_steps": "count", "fallback_steps": "count",
-    "sup_delta1": "1/s", "theorem_case": "-", "theorem_time_bound_s": "s",
-    "solve_time_p50_us": "us", "solve_time_p95_us": "us",
+    "left_safe_set": "bool",
+    "max_h_S": "m",
+    "time_outside_s": "s",
+    "min_gap_m": "m",
+    "min_time_headway_s": "s",
+    "collided": "bool",
+    "collision_time_s": "s",
+    "reach_time_s": "s",
+    "reached_within_T_ud": "bool",
+    "final_speed_error": "m/s",
+    "energy_u2": "N^2 s",
+    "energy_a2": "m^2/s^3",
+    "saturation_fraction": "-",
+    "rms_jerk": "m/s^3",
+    "infeasible_steps": "count",
+    "fallback_steps": "count",
+    "sup_delta1": "1/s",
+    "theorem_case": "-",
+    "theorem_time_bound_s": "s",
+    "solve_time_p50_us": "us",
+    "solve_time_p95_us": "us",
 }
 
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from .errors import ConfigError, check_finite_array, check_positive, check_range
 
-__all__ = ["AccModel", "AccParams", "ControlAffineModel", "GenericModel", "G_ACC"]
+__all__ = ["G_ACC", "AccModel", "AccParams", "ControlAffineModel", "GenericModel"]
 
 #: gravitational acceleration used by the paper, m/s^2
 G_ACC = 9.81
@@ -36,8 +36,11 @@ G_ACC = 9.81
 class ControlAffineModel(Protocol):
     """What a controller needs from a model (shapes: x (n,), f (n,), g (n, m))."""
 
-    n_states: int
-    n_inputs: int
+    @property
+    def n_states(self) -> int: ...
+
+    @property
+    def n_inputs(self) -> int: ...
 
     def f(self, x: np.ndarray, **w: Any) -> np.ndarray: ...
 

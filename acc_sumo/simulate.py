@@ -38,8 +38,22 @@ __all__ = ["TRACE_COLUMNS", "simulate_acc"]
 
 #: columns of the DataFrame returned by :func:`simulate_acc` (units in the docstring)
 TRACE_COLUMNS = (
-    "t", "v_f", "v_l", "D", "a_L", "u", "a_f", "h_S", "h_G", "h_barrier",
-    "delta1", "delta2", "status", "fallback", "solve_time_s", "collided",
+    "t",
+    "v_f",
+    "v_l",
+    "D",
+    "a_L",
+    "u",
+    "a_f",
+    "h_S",
+    "h_G",
+    "h_barrier",
+    "delta1",
+    "delta2",
+    "status",
+    "fallback",
+    "solve_time_s",
+    "collided",
 )
 
 
@@ -98,7 +112,7 @@ def simulate_acc(
     else:
         const = check_range("lead_accel", lead_accel)
         accel_fn = lambda t: const  # noqa: E731
-    n_steps = int(round(horizon / dt))
+    n_steps = round(horizon / dt)
     rows: list[tuple[Any, ...]] = []
     collision_time = math.nan
     for k in range(n_steps + 1):
@@ -110,11 +124,26 @@ def simulate_acc(
         u = float(res.u[0])
         af = float(p.accel(u, vf))
         collided = D <= 0.0
-        rows.append((
-            t, vf, vl, D, aL, u, af, p.tau_d * vf - D, (vf - p.v_d) ** 2,
-            _first(res.h_safe), _first(res.delta1), _first(res.delta2),
-            res.status, bool(res.fallback), res.solve_time_s, collided,
-        ))
+        rows.append(
+            (
+                t,
+                vf,
+                vl,
+                D,
+                aL,
+                u,
+                af,
+                p.tau_d * vf - D,
+                (vf - p.v_d) ** 2,
+                _first(res.h_safe),
+                _first(res.delta1),
+                _first(res.delta2),
+                res.status,
+                bool(res.fallback),
+                res.solve_time_s,
+                collided,
+            )
+        )
         if collided:
             collision_time = t
             break

@@ -46,14 +46,25 @@ PAPER_CONTROLLERS: dict[str, tuple[str, dict[str, Any]]] = {
 }
 
 _CLASSES: dict[str, Callable[..., Any]] = {
-    "FxtCbfQp": FxtCbfQp, "AmesCbfQp": AmesCbfQp, "NoSlackFxtQp": NoSlackFxtQp,
+    "FxtCbfQp": FxtCbfQp,
+    "AmesCbfQp": AmesCbfQp,
+    "NoSlackFxtQp": NoSlackFxtQp,
 }
 
 #: columns of the table printed by the demo and written to the README
 SUMMARY_COLUMNS = [
-    "controller", "vf0", "left_safe_set", "max_h_S", "min_gap_m", "collided",
-    "collision_time_s", "reach_time_s", "reached_within_T_ud", "infeasible_steps",
-    "fallback_steps", "energy_a2",
+    "controller",
+    "vf0",
+    "left_safe_set",
+    "max_h_S",
+    "min_gap_m",
+    "collided",
+    "collision_time_s",
+    "reach_time_s",
+    "reached_within_T_ud",
+    "infeasible_steps",
+    "fallback_steps",
+    "energy_a2",
 ]
 
 
@@ -77,7 +88,7 @@ def _one_run(args: tuple[str, float, float, float, float]) -> tuple[dict[str, An
 
 def run_paper_study(
     controllers: Sequence[str] | None = None,
-    vf0s: Sequence[float] = tuple(float(v) for v in range(17, 28)),
+    vf0s: Sequence[float] = tuple(map(float, range(17, 28))),
     *,
     vl0: float = 10.0,
     D0: float = 150.0,
@@ -101,8 +112,12 @@ def run_paper_study(
         if progress:
             el = time.perf_counter() - t0
             eta = el / i * (len(jobs) - i)
-            print(f"\r  runs {i}/{len(jobs)}  elapsed {el:5.0f} s  eta {eta:5.0f} s",
-                  end="", file=sys.stderr, flush=True)
+            print(
+                f"\r  runs {i}/{len(jobs)}  elapsed {el:5.0f} s  eta {eta:5.0f} s",
+                end="",
+                file=sys.stderr,
+                flush=True,
+            )
 
     if n_workers <= 1:
         for i, job in enumerate(jobs, 1):

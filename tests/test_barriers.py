@@ -60,7 +60,9 @@ def test_gradients_match_finite_differences(name: str, vf: float, vl: float, D: 
 def test_barrier_ordering(vf: float, vl: float, D: float) -> None:
     """headway <= optimal <= conservative (paper sign), i.e. h_F^c <= h_F^o <= D - tau v_f."""
     x = np.array([vf, vl, D])
-    h = {n: float(acc_barrier(n, P).value_grad(x)[0]) for n in ("headway", "optimal", "conservative")}
+    h = {
+        n: float(acc_barrier(n, P).value_grad(x)[0]) for n in ("headway", "optimal", "conservative")
+    }
     assert h["headway"] <= h["optimal"] + 1e-12
     assert h["optimal"] <= h["conservative"] + 1e-12
 
@@ -106,8 +108,12 @@ def test_stacked_states_match_single() -> None:
 
 def test_callable_function_and_generic_model() -> None:
     model = GenericModel(
-        2, 1, lambda x: np.array([x[1], -x[0]]), lambda x: np.array([[0.0], [1.0]]),
-        np.array([[1.0], [-1.0]]), np.array([1.0, 1.0]),
+        2,
+        1,
+        lambda x: np.array([x[1], -x[0]]),
+        lambda x: np.array([[0.0], [1.0]]),
+        np.array([[1.0], [-1.0]]),
+        np.array([1.0, 1.0]),
     )
     fn = CallableFunction(lambda x: (x @ x, 2 * x), 2, "norm2")
     v = lie(fn, model, np.array([1.0, 2.0]))

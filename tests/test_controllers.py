@@ -23,10 +23,12 @@ G_ACC = 9.81
 def toy_model(u_M: float) -> GenericModel:
     """xdot = 0.5 x + 0.3 sin x + (1 + 0.2 cos x) u, |u| <= u_M."""
     return GenericModel(
-        1, 1,
+        1,
+        1,
         lambda x: np.array([0.5 * x[0] + 0.3 * math.sin(x[0])]),
         lambda x: np.array([[1.0 + 0.2 * math.cos(x[0])]]),
-        np.array([[1.0], [-1.0]]), np.array([u_M, u_M]),
+        np.array([[1.0], [-1.0]]),
+        np.array([u_M, u_M]),
     )
 
 
@@ -47,11 +49,18 @@ def toy_closed_form(x: float, u_M: float, c: float, T: float, mu: float) -> dict
         "delta1": (LfV + LgV * u_M) / V + a1 * V ** (g1 - 1) + a2 * V ** (g2 - 1),
         "lambda1": a / V**2,
         "lambda2": -u_M - LgV * a / V**2,
-        "LfV": LfV, "LgV": LgV, "V": V, "a1": a1, "g1": g1, "g2": g2,
+        "LfV": LfV,
+        "LgV": LgV,
+        "V": V,
+        "a1": a1,
+        "g1": g1,
+        "g2": g2,
     }
 
 
-@pytest.mark.parametrize("u_M,c,T,mu", [(1.0, 1.0, 10.0, 5.0), (2.0, 0.2, 3.0, 2.0), (0.5, 2.0, 20.0, 1.5)])
+@pytest.mark.parametrize(
+    "u_M,c,T,mu", [(1.0, 1.0, 10.0, 5.0), (2.0, 0.2, 3.0, 2.0), (0.5, 2.0, 20.0, 1.5)]
+)
 def test_kkt_matches_closed_form(u_M: float, c: float, T: float, mu: float) -> None:
     """Where the closed form says u saturates (S_M), Clarabel gives u = u_M, delta1 to 1e-6.
 
@@ -66,7 +75,9 @@ def test_kkt_matches_closed_form(u_M: float, c: float, T: float, mu: float) -> N
         if abs(x) < 1e-9:
             continue
         cf = toy_closed_form(float(x), u_M, c, T, mu)
-        ref = fxts.closed_form_1d(cf["LfV"], cf["LgV"], cf["V"], u_M, c, cf["a1"], cf["a1"], cf["g1"], cf["g2"])
+        ref = fxts.closed_form_1d(
+            cf["LfV"], cf["LgV"], cf["V"], u_M, c, cf["a1"], cf["a1"], cf["g1"], cf["g2"]
+        )
         assert bool(ref.in_S_M) == bool(cf["in_S_M"])
         res = qp.solve(np.array([x]))
         assert res.ok, res.status
@@ -77,7 +88,9 @@ def test_kkt_matches_closed_form(u_M: float, c: float, T: float, mu: float) -> N
             assert d1 == pytest.approx(cf["delta1"], rel=1e-6)
             assert float(ref.delta1) == pytest.approx(cf["delta1"], rel=1e-12)
             assert "u_max" in res.active and "goal:V" in res.active
-        elif not cf["in_S_M"] and (cf["a"] < -1e-3 or cf["a"] * cf["LgV"] + u_M * cf["V"] ** 2 > 1e-3):
+        elif not cf["in_S_M"] and (
+            cf["a"] < -1e-3 or cf["a"] * cf["LgV"] + u_M * cf["V"] ** 2 > 1e-3
+        ):
             n_out += 1
             assert not (u >= u_M * (1 - 1e-6) and "u_max" in res.active)
     assert n_in >= 10 and n_out >= 10, (n_in, n_out)
@@ -85,7 +98,9 @@ def test_kkt_matches_closed_form(u_M: float, c: float, T: float, mu: float) -> N
 
 # --------------------------------------------------------------------------- feasibility
 acc_states = st.tuples(
-    st.floats(0.0, 40.0), st.floats(0.0, 40.0), st.floats(0.01, 200.0),
+    st.floats(0.0, 40.0),
+    st.floats(0.0, 40.0),
+    st.floats(0.01, 200.0),
     st.floats(-0.3 * G_ACC, 0.3 * G_ACC),
 ).filter(lambda s: abs(s[0] - 22.0) > 1e-3)
 
@@ -105,7 +120,9 @@ def test_paper_qp_feasible_on_safe_minus_goal_acc(s: tuple[float, float, float, 
     assert abs(res.u[0]) <= P.u_max * (1 + 1e-7)
 
 
-def random_two_input_model(seed: int) -> tuple[GenericModel, list[CallableFunction], list[CallableFunction]]:
+def random_two_input_model(
+    seed: int,
+) -> tuple[GenericModel, list[CallableFunction], list[CallableFunction]]:
     rng = np.random.default_rng(seed)
     A = rng.normal(size=(3, 3))
     B = rng.normal(size=(3, 2))
@@ -118,9 +135,7 @@ def random_two_input_model(seed: int) -> tuple[GenericModel, list[CallableFuncti
     def g(x: np.ndarray) -> np.ndarray:
         return B + C * np.cos(x[0])
 
-    model = GenericModel(
-        3, 2, f, g, np.vstack([np.eye(2), -np.eye(2)]), np.concatenate([ub, ub])
-    )
+    model = GenericModel(3, 2, f, g, np.vstack([np.eye(2), -np.eye(2)]), np.concatenate([ub, ub]))
     xg = rng.normal(size=3)
     goal = CallableFunction(lambda x: ((x - xg) @ (x - xg), 2 * (x - xg)), 3, "goal")
     c = rng.normal(size=3) * 3
@@ -250,7 +265,7 @@ def test_batch_equals_individual() -> None:
         (lambda: NoSlackFxtQp(mu=1.0), "mu"),
     ],
 )
-def test_bad_config_raises_config_error(make, match: str) -> None:  # type: ignore[no-untyped-def]
+def test_bad_config_raises_config_error(make, match: str) -> None:
     with pytest.raises(ConfigError, match=match) as info:
         make()
     assert isinstance(info.value, ValueError)
@@ -258,10 +273,16 @@ def test_bad_config_raises_config_error(make, match: str) -> None:  # type: igno
 
 @pytest.mark.parametrize(
     "x",
-    [[float("nan"), 10.0, 150.0], [18.0, float("inf"), 150.0], [18.0, 10.0], [[18.0, 10.0, 150.0]], "abc"],
+    [
+        [float("nan"), 10.0, 150.0],
+        [18.0, float("inf"), 150.0],
+        [18.0, 10.0],
+        [[18.0, 10.0, 150.0]],
+        "abc",
+    ],
 )
 @pytest.mark.parametrize("ctrl", [FAITHFUL, AmesCbfQp(), NoSlackFxtQp()], ids=lambda c: c.name)
-def test_bad_state_raises(ctrl, x) -> None:  # type: ignore[no-untyped-def]
+def test_bad_state_raises(ctrl, x) -> None:
     with pytest.raises(ConfigError, match=r"x must"):
         ctrl.solve(x)
 

@@ -7,7 +7,7 @@
 """
 
 from .ames import AMES_BARRIERS, AmesCbfQp
-from .base import STATUS_OPTIMAL, BatchResult, ControlResult, Controller
+from .base import STATUS_OPTIMAL, BatchResult, Controller, ControlResult
 from .fxt_cbf import FxtCbfQp, GeneralFxtCbfQp
 from .no_slack import NoSlackFxtQp
 

@@ -86,9 +86,7 @@ class AmesCbfQp:
         h = np.array([-LfV - self.eps * V, -Lfh - self.gamma * hS])
         q = np.array([-2.0 * self.params.drag(x[0]) / M, 0.0])
         sol = self.qp.solve(G, h, q)
-        return make_result(
-            sol, self.model, x, 1, 1, 0, self.row_names, self.fixed_names, V, hS
-        )
+        return make_result(sol, self.model, x, 1, 1, 0, self.row_names, self.fixed_names, V, hS)
 
     def solve_batch(self, X: Any, a_L: Any = 0.0) -> BatchResult:
         return solve_each(self, X, 3, a_L=a_L)

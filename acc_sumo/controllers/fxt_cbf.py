@@ -111,7 +111,9 @@ class GeneralFxtCbfQp:
         """True: the cvxpy problem is compiled once and refilled at every call."""
         return self.qp.is_dpp()
 
-    def rows(self, x: np.ndarray, **w: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def rows(
+        self, x: np.ndarray, **w: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The parametric rows ``G z <= h`` at ``x``, and the goal and safety values."""
         m, nG, nS = self.n_inputs, self.n_goal, self.n_safe
         s = np.asarray(self.model.input_scale, dtype=float)
@@ -147,8 +149,16 @@ class GeneralFxtCbfQp:
         G, h, hG, hS = self.rows(x, **w)
         sol = self.qp.solve(G, h, self._q)
         return make_result(
-            sol, self.model, x, self.n_inputs, self.n_goal, self.n_safe,
-            self.row_names, self.fixed_names, hG, hS,
+            sol,
+            self.model,
+            x,
+            self.n_inputs,
+            self.n_goal,
+            self.n_safe,
+            self.row_names,
+            self.fixed_names,
+            hG,
+            hS,
         )
 
     def solve_batch(self, X: Any, **w: Any) -> BatchResult:
@@ -192,8 +202,17 @@ class FxtCbfQp(GeneralFxtCbfQp):
         w_u = 2.0 / self.params.M**2 if w_u is None else w_u
         tag = f"fxt_cbf[{barrier}{',recovery' if recovery else ''}]"
         super().__init__(
-            AccModel(self.params), [SpeedGoal(self.params.v_d)], [bar],
-            T_ud=T_ud, mu=mu, w_u=w_u, w1=w1, w2=w2, q1=q1,
-            recovery=recovery, recovery_rate=recovery_rate,
-            solver_options=solver_options, name=tag,
+            AccModel(self.params),
+            [SpeedGoal(self.params.v_d)],
+            [bar],
+            T_ud=T_ud,
+            mu=mu,
+            w_u=w_u,
+            w1=w1,
+            w2=w2,
+            q1=q1,
+            recovery=recovery,
+            recovery_rate=recovery_rate,
+            solver_options=solver_options,
+            name=tag,
         )

@@ -65,7 +65,10 @@ class NoSlackFxtQp:
         self.name = f"no_slack[{barrier}]"
         self.n_goal, self.n_safe, self.n_inputs = 0, 0, 1
         self.qp = CvxpyClarabelQP(
-            np.array([self.w_u * M * M]), 2, np.array([[M], [-M]]), np.array([um, um]),
+            np.array([self.w_u * M * M]),
+            2,
+            np.array([[M], [-M]]),
+            np.array([um, um]),
             solver_options,
         )
         self.fixed_names = ("u_max", "u_min")
@@ -81,14 +84,14 @@ class NoSlackFxtQp:
         hS, Lfh, Lgh = lie(self.safety, self.model, x, a_L=a_L)
         pos = max(0.0, float(V))
         G = np.array([[float(LgV[0]) * M], [float(Lgh[0]) * M]])
-        h = np.array([
-            -LfV - self.a1 * pos**self.g1 - self.a2 * pos**self.g2,
-            -Lfh - self.rho * hS,
-        ])
-        sol = self.qp.solve(G, h, np.zeros(1))
-        return make_result(
-            sol, self.model, x, 1, 0, 0, self.row_names, self.fixed_names, V, hS
+        h = np.array(
+            [
+                -LfV - self.a1 * pos**self.g1 - self.a2 * pos**self.g2,
+                -Lfh - self.rho * hS,
+            ]
         )
+        sol = self.qp.solve(G, h, np.zeros(1))
+        return make_result(sol, self.model, x, 1, 0, 0, self.row_names, self.fixed_names, V, hS)
 
     def solve_batch(self, X: Any, a_L: Any = 0.0) -> BatchResult:
         return solve_each(self, X, 3, a_L=a_L)

@@ -22,6 +22,7 @@ non-finite point). The caller decides the fallback.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -122,7 +123,9 @@ class CvxpyClarabelQP:
         self.q.value = np.asarray(q, dtype=float).ravel()
         t0 = time.perf_counter()
         try:
-            self.problem.solve(solver=cp.CLARABEL, warm_start=False, **self.solver_options)
+            with warnings.catch_warnings():  # "may be inaccurate": reported as a status
+                warnings.simplefilter("ignore", UserWarning)
+                self.problem.solve(solver=cp.CLARABEL, warm_start=False, **self.solver_options)
             status = _STATUS.get(self.problem.status, "solver_error")
         except cp.error.SolverError:
             status = "solver_error"
