@@ -1,9 +1,13 @@
-"""Command line: ``acc-sumo demo | run | networks``.
+"""Command line: ``acc-sumo run | report | demo | networks``.
 
+- ``acc-sumo run FILE.toml --out DIR [--workers N] [--executor local|dask]
+  [--scheduler ADDRESS] [--no-report]``: an experiment (a file with ``[controllers]``:
+  every run, metrics.csv, summary.csv, report), one SUMO scenario (trace and events), or
+  the unicycle case study (``kind = "two_robot"`` / ``"two_robot_domain"``).
+- ``acc-sumo report DIR``: report.html and report.md from DIR's files only.
 - ``acc-sumo demo [--out DIR] [--vf0 V ...] [--controllers L ...] [--workers N]``: the
-  paper's ACC comparison with the numpy integrator; prints the table and writes
-  ``DIR/metrics.csv`` and ``DIR/traces.parquet``.
-- ``acc-sumo run SCENARIO.toml --out DIR``: one SUMO scenario (trace and events in DIR).
+  paper's ACC comparison with the numpy integrator (no SUMO); prints the table and writes
+  ``DIR/metrics.csv``, ``DIR/summary.csv`` and ``DIR/traces.parquet``.
 - ``acc-sumo networks build``: rebuild ``networks/*/*.net.xml`` with eclipse-sumo's netconvert.
 
 Errors of acc_sumo (bad input, SUMO failures) print one line and exit with status 2.
@@ -70,11 +74,67 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _toml_kind(path: Path) -> str:
+    import tomllib
+
+    from .errors import ConfigError
+
+    if not path.is_file():
+        raise ConfigError(f"file {str(path)!r} does not exist")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{path}: not valid TOML: {err}") from err
+    if "kind" in data and isinstance(data["kind"], str):
+        return data["kind"]
+    return "experiment" if "controllers" in data else "scenario"
+
+
 def _run(args: argparse.Namespace) -> int:
+    path, out = Path(args.scenario), Path(args.out)
+    kind = _toml_kind(path)
+    if kind == "experiment":
+        from .experiment import load_experiment
+        from .runner import run_experiment
+
+        spec = load_experiment(path)
+        print(f"{spec.name}: {spec.n_runs} runs -> {out}", file=sys.stderr)
+        metrics = run_experiment(spec, out, workers=args.workers, executor=args.executor,
+                                 scheduler=args.scheduler)
+        failed = int((metrics.get("run_status") == "error").sum()) if len(metrics) else 0
+        print(f"wrote {out / 'metrics.csv'} ({len(metrics)} rows, {failed} failed) and "
+              f"{out / 'summary.csv'}")
+        if not args.no_report:
+            from .report import write_report
+
+            html_path, _ = write_report(out)
+            print(f"wrote {html_path}")
+        return 0
+    if kind in ("two_robot", "two_robot_domain"):
+        from . import unicycle
+
+        fn = unicycle.run_two_robot_file if kind == "two_robot" else unicycle.run_domain_study_file
+        print(fn(path, out))
+        return 0
+    if kind != "scenario":
+        from .errors import check_choice
+
+        check_choice("kind", kind, ("experiment", "scenario", "two_robot", "two_robot_domain"))
     from .sumo.loop import run_scenario_file
 
-    result = run_scenario_file(Path(args.scenario), Path(args.out))
-    print(result)
+    result = run_scenario_file(path, out)
+    print(f"{result.name}: {result.n_steps} steps, {result.sim_time:g} s simulated in "
+          f"{result.wall_time_s:.1f} s; events {dict(result.event_counts)}; "
+          f"error: {result.error}")
+    print(f"wrote {result.trace_path} and {result.events_path}")
+    return 0 if result.error is None else 1
+
+
+def _report(args: argparse.Namespace) -> int:
+    from .report import write_report
+
+    html_path, md_path = write_report(Path(args.dir))
+    print(f"wrote {html_path} and {md_path}")
     return 0
 
 
@@ -96,10 +156,17 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--horizon", type=float, default=20.0, help="simulated time [s]")
     d.add_argument("--workers", type=int, default=None, help="processes (default: cores)")
     d.set_defaults(func=_demo)
-    r = sub.add_parser("run", help="run one SUMO scenario TOML")
-    r.add_argument("scenario")
-    r.add_argument("--out", required=True)
+    r = sub.add_parser("run", help="run an experiment or one scenario (TOML)")
+    r.add_argument("scenario", help="experiment or scenario TOML")
+    r.add_argument("--out", required=True, help="output folder")
+    r.add_argument("--workers", type=int, default=None, help="processes (default: cores)")
+    r.add_argument("--executor", default="local", choices=["local", "dask"])
+    r.add_argument("--scheduler", default=None, help="Dask scheduler address")
+    r.add_argument("--no-report", action="store_true", help="skip report.html / report.md")
     r.set_defaults(func=_run)
+    rep = sub.add_parser("report", help="write report.html / report.md for a results folder")
+    rep.add_argument("dir")
+    rep.set_defaults(func=_report)
     n = sub.add_parser("networks", help="SUMO networks")
     n.add_argument("action", choices=["build"])
     n.add_argument("--root", default=None, help="networks folder (default: ./networks)")

@@ -28,7 +28,22 @@ theorem_case               -        "T1" / "T2" of Theorem "delta a1 a2 Th 2" fo
 theorem_time_bound_s       s        that theorem's time bound (squares corrected)
 solve_time_p50_us          us       median solve time
 solve_time_p95_us          us       95th percentile solve time
+max_accel                  m/s^2    largest acceleration ``(u - F_r)/M`` applied
+max_decel                  m/s^2    largest deceleration applied (positive number)
 =========================  =======  ====================================================
+
+Per vehicle of a SUMO run (:func:`run_metrics`) these are added:
+
+=========================  =======  ====================================================
+collisions                 count    collision events involving the vehicle (SUMO's)
+cut_ins                    count    ``cut_in`` events of the vehicle
+safe_exits                 count    ``safe_exit`` events (h_S turned > 0)
+speed_amplification        -        ``std(v_f) / std(v_l)`` over steps with a leader:
+                                    > 1 means speed deviations grow along the chain
+=========================  =======  ====================================================
+
+For vehicles driven by SUMO (its ACC model) there is no QP force; ``u`` is then the force
+the paper's model needs for the acceleration SUMO applied, ``u = M a + F_r(v_f)``.
 """
 
 from __future__ import annotations
@@ -86,6 +101,7 @@ def trace_metrics(
     if len(df) < 2:
         raise ConfigError(f"trace needs at least 2 steps, got {len(df)}")
     t = df["t"].to_numpy(float)
+    df = df.replace([np.inf, -np.inf], np.nan)
     dt = float(np.median(np.diff(t)))
     vf = df["v_f"].to_numpy(float)
     D = df["D"].to_numpy(float)
@@ -99,11 +115,13 @@ def trace_metrics(
     a_f = params.accel(u, vf)
     jerk = np.diff(a_f) / dt
     out: dict[str, Any] = {
-        "left_safe_set": bool(np.max(hS) > 0.0),
-        "max_h_S": float(np.max(hS)),
+        "left_safe_set": bool(np.nanmax(hS) > 0.0),
+        "max_h_S": float(np.nanmax(hS)),
         "time_outside_s": float(np.sum(hS > 0.0) * dt),
-        "min_gap_m": float(np.min(D)),
-        "min_time_headway_s": float(np.min(D[moving] / vf[moving])) if moving.any() else math.nan,
+        "min_gap_m": float(np.nanmin(D)),
+        "min_time_headway_s": float(np.nanmin(D[moving] / vf[moving]))
+        if moving.any() and np.isfinite(D[moving]).any()
+        else math.nan,
         "collided": bool(coll.size > 0),
         "collision_time_s": float(t[coll[0]]) if coll.size else math.nan,
         "reach_time_s": reach_time,
@@ -113,6 +131,8 @@ def trace_metrics(
         "energy_a2": float(np.sum((u / params.M) ** 2) * dt),
         "saturation_fraction": float(np.mean(np.abs(u) >= params.u_max * (1 - 1e-6))),
         "rms_jerk": float(np.sqrt(np.mean(jerk * jerk))) if jerk.size else math.nan,
+        "max_accel": float(np.max(a_f)),
+        "max_decel": float(max(0.0, -np.min(a_f))),
         "infeasible_steps": int((df["status"] == "infeasible").sum()),
         "fallback_steps": int(df["fallback"].astype(bool).sum()),
     }
@@ -135,4 +155,99 @@ def trace_metrics(
         out["solve_time_p95_us"] = float(np.percentile(st, 95))
     else:
         out["solve_time_p50_us"] = out["solve_time_p95_us"] = math.nan
+    return out
+
+
+def run_metrics(
+    trace: pd.DataFrame,
+    events: pd.DataFrame,
+    spec: Any,
+    driver: str,
+    *,
+    reach_tol: float = 0.1,
+    T_ud: float = 10.0,
+) -> list[dict[str, Any]]:
+    """One metrics row per vehicle of ``driver`` in a SUMO run (trace + events).
+
+    Each vehicle's trace is measured up to its first step with ``D <= 0`` (SUMO keeps
+    simulating overlapping vehicles after a collision when told to warn only).
+
+    ``spec`` is the run's :class:`~acc_sumo.sumo.scenario.ScenarioSpec` (for the
+    vehicle parameters and the controller's ``T_ud`` / ``mu``).
+    """
+    d = spec.drivers[driver]
+    params: AccParams = d.params
+    opts = dict(d.options)
+    mu = float(opts.get("mu", 5.0))
+    T = float(opts.get("T_ud", T_ud))
+    rows: list[dict[str, Any]] = []
+    sub = trace[trace["driver"] == driver]
+    for vid, g in sub.groupby("vehicle", sort=True):
+        g = g.rename(columns={"time": "t"}).reset_index(drop=True)
+        if g["u"].isna().all() and "a" in g.columns:  # SUMO-driven: force equivalent
+            g["u"] = params.M * g["a"] + params.drag(g["v_f"])
+        hit = np.flatnonzero(g["D"].to_numpy(float) <= 0.0)
+        if hit.size:  # after contact SUMO lets the cars overlap: measure up to it
+            g = g.iloc[: hit[0] + 1]
+        if len(g) < 2:
+            continue
+        m = trace_metrics(g, params, T_ud=T, mu=mu, reach_tol=reach_tol)
+        ev = events[(events["vehicle"] == vid) | (events["other"] == vid)]
+        m["collisions"] = int((ev["kind"] == "collision").sum())
+        m["collided"] = bool(m["collided"] or m["collisions"] > 0)
+        own = events[events["vehicle"] == vid]
+        m["cut_ins"] = int((own["kind"] == "cut_in").sum())
+        m["safe_exits"] = int((own["kind"] == "safe_exit").sum())
+        led = g[np.isfinite(g["v_l"].to_numpy(float)) & g["leader"].astype(bool)]
+        sl = float(np.std(led["v_l"])) if len(led) > 1 else math.nan
+        m["speed_amplification"] = (
+            float(np.std(led["v_f"])) / sl if math.isfinite(sl) and sl > 1e-9 else math.nan
+        )
+        rows.append({"vehicle": vid, **m})
+    return rows
+
+
+#: how each metric is summarised over the runs of one group (controller, scenario, ...)
+_SUMMARY = {
+    "runs": ("run_id", "nunique"),
+    "failed_runs": ("run_failed", "sum"),
+    "vehicles": ("vehicle", "size"),
+    "collided": ("collided", "sum"),
+    "left_safe_set": ("left_safe_set", "sum"),
+    "reached_within_T_ud": ("reached_within_T_ud", "sum"),
+    "max_h_S": ("max_h_S", "max"),
+    "time_outside_s": ("time_outside_s", "sum"),
+    "min_gap_m": ("min_gap_m", "min"),
+    "min_time_headway_s": ("min_time_headway_s", "min"),
+    "reach_time_s_mean": ("reach_time_s", "mean"),
+    "infeasible_steps": ("infeasible_steps", "sum"),
+    "fallback_steps": ("fallback_steps", "sum"),
+    "energy_a2_mean": ("energy_a2", "mean"),
+    "rms_jerk_mean": ("rms_jerk", "mean"),
+    "max_decel": ("max_decel", "max"),
+    "saturation_fraction_mean": ("saturation_fraction", "mean"),
+}
+
+
+def summarise(metrics: pd.DataFrame) -> pd.DataFrame:
+    """Group ``metrics`` by scenario, controller and every non-numeric axis column.
+
+    Counts (``collided``, ``left_safe_set``, ``reached_within_T_ud``) are numbers of
+    vehicles; ``failed_runs`` counts rows whose run ended in an error.
+    """
+    if metrics.empty:
+        return pd.DataFrame(columns=["scenario", "controller", *_SUMMARY])
+    m = metrics.copy()
+    m["run_failed"] = m.get("run_status", pd.Series("ok", index=m.index)) == "error"
+    spec_cols = {"run_id", "scenario", "network", "controller", "seed", "vehicle"}
+    first_metric = m.columns.get_loc("vehicle") if "vehicle" in m.columns else len(m.columns)
+    axis_cols = [c for c in m.columns[:first_metric] if c not in spec_cols]
+    keys = ["scenario", "controller"] + [
+        c for c in axis_cols if not pd.api.types.is_numeric_dtype(m[c])
+    ]
+    agg = {k: v for k, v in _SUMMARY.items() if v[0] in m.columns}
+    for col in ("collided", "left_safe_set", "reached_within_T_ud"):
+        if col in m.columns:
+            m[col] = m[col].astype("boolean").fillna(False).astype(int)
+    out = m.groupby(keys, sort=False, dropna=False).agg(**agg).reset_index()
     return out

@@ -1,0 +1,234 @@
+"""Running an experiment: a local process pool or a Dask cluster, resumable, atomic.
+
+Output folder layout (``DIR``)::
+
+    spec.toml            the experiment as loaded (resolved: scenario file inlined)
+    runs.csv             one row per run: run_id and its spec columns
+    runs/<run_id>/       one finished run: trace.parquet, events.csv, routes, metrics.csv,
+                         run.json (its resolved spec), error.txt if it failed
+    metrics.csv          one row per run and measured vehicle (spec columns first); it holds
+                         no wall-clock numbers, so the same experiment gives the same file
+    timings.csv          the wall-clock numbers per run and vehicle (solve-time percentiles,
+                         run wall time), which differ from one execution to the next
+    summary.csv          group-by of metrics.csv (see :func:`acc_sumo.metrics.summarise`)
+
+Atomicity: a run is executed in ``runs/.<run_id>.tmp-*`` and renamed to ``runs/<run_id>``
+only when its ``metrics.csv`` is complete; the top-level CSVs are written to a temporary
+file and renamed. A killed batch leaves at most a temporary folder, which the next call
+deletes, and running the same command again skips every finished run by its hash.
+
+A run that fails (SUMO error, controller exception) is recorded with ``run_status =
+"error"`` and its message, and the batch goes on.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+import shutil
+import sys
+import time
+import traceback
+import uuid
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from .errors import ConfigError, check_choice
+from .experiment import ExperimentSpec, RunSpec, expand
+from .tomlw import dumps as toml_dumps
+from .metrics import run_metrics, summarise
+
+__all__ = ["EXECUTORS", "TIMING_COLUMNS", "collect", "execute_run", "run_experiment"]
+
+EXECUTORS = ("local", "dask")
+#: columns that measure wall-clock time: kept out of metrics.csv (see timings.csv)
+TIMING_COLUMNS = ("solve_time_p50_us", "solve_time_p95_us", "wall_time_s")
+
+
+def _atomic_csv(df: pd.DataFrame, path: Path) -> None:
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
+    df.to_csv(tmp, index=False)
+    os.replace(tmp, path)
+
+
+def _atomic_text(text: str, path: Path) -> None:
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def execute_run(run: RunSpec, out_root: str, reach_tol: float = 0.1, T_ud: float = 10.0) -> str:
+    """Run one experiment run into ``out_root/runs/<run_id>`` (skipped if already there).
+
+    Returns the run's status, ``"ok"``, ``"error"`` or ``"skipped"``. Never raises for a
+    failure of the run itself: the error is written to its ``metrics.csv`` and
+    ``error.txt``.
+    """
+    from .sumo.loop import run_scenario
+    from .sumo.scenario import parse_scenario
+
+    runs_dir = Path(out_root) / "runs"
+    final = runs_dir / run.run_id
+    if (final / "metrics.csv").is_file():
+        return "skipped"
+    tmp = runs_dir / f".{run.run_id}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+    tmp.mkdir(parents=True)
+    (tmp / "run.json").write_text(json.dumps(
+        {"run_id": run.run_id, "controller": run.controller, "seed": run.seed,
+         "axes": dict(run.axes), "scenario": run.scenario}, indent=1, default=str))
+    status = "ok"
+    try:
+        spec = parse_scenario(run.scenario, run.base_dir)
+        res = run_scenario(spec, tmp)
+        if res.error is not None:
+            status = "error"
+            (tmp / "error.txt").write_text(res.error)
+        controlled = run.controlled
+        rows = run_metrics(res.trace(), res.events(), spec, controlled,
+                           reach_tol=reach_tol, T_ud=T_ud)
+        if not rows:
+            raise RuntimeError(f"no trace rows for driver {controlled!r}")
+        for r in rows:
+            r["run_status"], r["error"] = status, res.error or ""
+            r["wall_time_s"] = res.wall_time_s
+    except Exception as err:  # one failing run is recorded, the batch goes on
+        status = "error"
+        (tmp / "error.txt").write_text(traceback.format_exc())
+        rows = [{"vehicle": "", "run_status": "error", "error": f"{type(err).__name__}: {err}"}]
+    df = pd.DataFrame([{**run.columns(), **r} for r in rows])
+    df.to_csv(tmp / "metrics.csv", index=False)
+    if final.exists():  # a concurrent duplicate finished first
+        shutil.rmtree(tmp, ignore_errors=True)
+        return "skipped"
+    os.replace(tmp, final)
+    return status
+
+
+class _Progress:
+    def __init__(self, total: int, enabled: bool) -> None:
+        self.total, self.enabled, self.done, self.t0 = total, enabled, 0, time.perf_counter()
+        self.failed = 0
+
+    def tick(self, status: str) -> None:
+        self.done += 1
+        self.failed += status == "error"
+        if not self.enabled:
+            return
+        el = time.perf_counter() - self.t0
+        eta = el / self.done * (self.total - self.done)
+        width = 30
+        fill = int(width * self.done / max(self.total, 1))
+        bar = "#" * fill + "-" * (width - fill)
+        print(f"\r[{bar}] {self.done}/{self.total} runs, {self.failed} failed, "
+              f"{el:5.0f} s elapsed, eta {eta:5.0f} s", end="", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        if self.enabled:
+            print(file=sys.stderr)
+
+
+def _local(todo: Sequence[RunSpec], out: Path, workers: int, spec: ExperimentSpec,
+           tick: Callable[[str], None]) -> None:
+    if workers <= 1:
+        for run in todo:
+            tick(execute_run(run, str(out), spec.reach_tol, spec.T_ud))
+        return
+    ctx = mp.get_context("spawn")  # one fresh interpreter per worker (one libsumo each)
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        futs = [pool.submit(execute_run, r, str(out), spec.reach_tol, spec.T_ud) for r in todo]
+        for f in as_completed(futs):
+            tick(f.result())
+
+
+def _dask(todo: Sequence[RunSpec], out: Path, workers: int, spec: ExperimentSpec,
+          tick: Callable[[str], None], scheduler: str | None) -> None:
+    try:
+        from distributed import Client, LocalCluster, as_completed as dask_completed
+    except ImportError as err:  # pragma: no cover - dependency declared
+        raise ConfigError("--executor dask needs the 'distributed' package") from err
+    cluster = None
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        client = Client(cluster)
+    else:
+        client = Client(scheduler)
+    try:
+        futs = client.map(execute_run, list(todo), out_root=str(out), reach_tol=spec.reach_tol,
+                          T_ud=spec.T_ud, pure=False)
+        for f in dask_completed(futs):
+            tick(f.result())
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def run_experiment(
+    spec: ExperimentSpec,
+    out_dir: Path | str,
+    *,
+    workers: int | None = None,
+    executor: str = "local",
+    scheduler: str | None = None,
+    progress: bool = True,
+) -> pd.DataFrame:
+    """Run every run of ``spec`` not yet finished in ``out_dir``; write the outputs.
+
+    Returns the metrics table (also written to ``out_dir/metrics.csv``).
+    """
+    check_choice("executor", executor, EXECUTORS)
+    if scheduler is not None and executor != "dask":
+        raise ConfigError("--scheduler needs --executor dask")
+    n_workers = workers if workers is not None else (os.cpu_count() or 1)
+    if n_workers < 1:
+        raise ConfigError(f"workers must be >= 1, got {n_workers}")
+    out = Path(out_dir)
+    runs_dir = out / "runs"
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    for stale in runs_dir.glob(".*.tmp-*"):  # left by a killed batch
+        shutil.rmtree(stale, ignore_errors=True)
+    runs = expand(spec)
+    _atomic_text(toml_dumps(_resolved(spec)), out / "spec.toml")
+    _atomic_csv(pd.DataFrame([r.columns() for r in runs]), out / "runs.csv")
+    todo = [r for r in runs if not (runs_dir / r.run_id / "metrics.csv").is_file()]
+    bar = _Progress(len(runs), progress)
+    for _ in range(len(runs) - len(todo)):
+        bar.tick("skipped")
+    try:
+        if executor == "local":
+            _local(todo, out, min(n_workers, max(len(todo), 1)), spec, bar.tick)
+        else:
+            _dask(todo, out, n_workers, spec, bar.tick, scheduler)
+    finally:
+        bar.close()
+    metrics = collect(out, runs)
+    return metrics
+
+
+def _resolved(spec: ExperimentSpec) -> dict[str, Any]:
+    raw = {k: v for k, v in spec.raw.items() if k != "scenario_file"}
+    raw["scenario"] = dict(spec.scenario)
+    return raw
+
+
+def collect(out: Path, runs: Iterable[RunSpec]) -> pd.DataFrame:
+    """Concatenate finished runs' metrics (in expansion order); write metrics/summary CSV."""
+    frames = []
+    for r in runs:
+        path = out / "runs" / r.run_id / "metrics.csv"
+        if path.is_file():
+            frames.append(pd.read_csv(path, keep_default_na=True))
+    both = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+    timing = [c for c in TIMING_COLUMNS if c in both.columns]
+    keys = [c for c in ("run_id", "controller", "vehicle") if c in both.columns]
+    _atomic_csv(both[keys + timing], out / "timings.csv")
+    metrics = both.drop(columns=timing)
+    _atomic_csv(metrics, out / "metrics.csv")
+    _atomic_csv(summarise(metrics), out / "summary.csv")
+    return metrics
