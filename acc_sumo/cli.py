@@ -99,11 +99,14 @@ def _run(args: argparse.Namespace) -> int:
 
         spec = load_experiment(path)
         print(f"{spec.name}: {spec.n_runs} runs -> {out}", file=sys.stderr)
-        metrics = run_experiment(spec, out, workers=args.workers, executor=args.executor,
-                                 scheduler=args.scheduler)
+        metrics = run_experiment(
+            spec, out, workers=args.workers, executor=args.executor, scheduler=args.scheduler
+        )
         failed = int((metrics.get("run_status") == "error").sum()) if len(metrics) else 0
-        print(f"wrote {out / 'metrics.csv'} ({len(metrics)} rows, {failed} failed) and "
-              f"{out / 'summary.csv'}")
+        print(
+            f"wrote {out / 'metrics.csv'} ({len(metrics)} rows, {failed} failed) and "
+            f"{out / 'summary.csv'}"
+        )
         if not args.no_report:
             from .report import write_report
 
@@ -123,9 +126,11 @@ def _run(args: argparse.Namespace) -> int:
     from .sumo.loop import run_scenario_file
 
     result = run_scenario_file(path, out)
-    print(f"{result.name}: {result.n_steps} steps, {result.sim_time:g} s simulated in "
-          f"{result.wall_time_s:.1f} s; events {dict(result.event_counts)}; "
-          f"error: {result.error}")
+    print(
+        f"{result.name}: {result.n_steps} steps, {result.sim_time:g} s simulated in "
+        f"{result.wall_time_s:.1f} s; events {dict(result.event_counts)}; "
+        f"error: {result.error}"
+    )
     print(f"wrote {result.trace_path} and {result.events_path}")
     return 0 if result.error is None else 1
 

@@ -50,8 +50,16 @@ else:  # pragma: no cover - Python 3.10
 __all__ = ["Axis", "ExperimentSpec", "RunSpec", "expand", "load_experiment", "parse_experiment"]
 
 _TOP_KEYS = (
-    "name", "description", "controlled", "seeds", "reach_tol", "scenario", "scenario_file",
-    "controllers", "axes", "T_ud",
+    "name",
+    "description",
+    "controlled",
+    "seeds",
+    "reach_tol",
+    "scenario",
+    "scenario_file",
+    "controllers",
+    "axes",
+    "T_ud",
 )
 _AXIS_KEYS = ("name", "path", "values", "labels")
 _RESERVED = ("run_id", "scenario", "network", "controller", "seed", "vehicle")
@@ -218,10 +226,17 @@ def parse_experiment(data: Mapping[str, Any], base_dir: Path | str = ".") -> Exp
         base_dir=str(scen_dir),
         raw=dict(data),
     )
+    from .sumo.loop import make_controller
+
+    checked: set[str] = set()
     for run in expand(spec):  # validate every run before any starts
         try:
-            parse_scenario(run.scenario, scen_dir)
-        except ConfigError as err:
+            scen = parse_scenario(run.scenario, scen_dir)
+            driver = scen.drivers[controlled]
+            if run.controller not in checked and driver.controlled:
+                make_controller(driver)  # unknown options fail here, not in a worker
+            checked.add(run.controller)
+        except (ConfigError, TypeError) as err:
             raise ConfigError(
                 f"run {run.controller} {dict(run.axes)} seed {run.seed}: {err}"
             ) from err
@@ -282,7 +297,13 @@ def expand(spec: ExperimentSpec) -> list[RunSpec]:
                 payload = {"controller": label, "axes": axes, "seed": seed, "scenario": scen}
                 runs.append(
                     RunSpec(
-                        run_hash(payload), spec.name, label, seed, axes, scen, spec.base_dir,
+                        run_hash(payload),
+                        spec.name,
+                        label,
+                        seed,
+                        axes,
+                        scen,
+                        spec.base_dir,
                         spec.controlled,
                     )
                 )

@@ -67,25 +67,37 @@ def _load_traces(out: Path, runs: pd.DataFrame, driver: str) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=cols)
 
 
-def _time_figures(tr: pd.DataFrame, runs: pd.DataFrame, v_d: float, title: str) -> list[tuple[str, bytes]]:
+def _time_figures(
+    tr: pd.DataFrame, runs: pd.DataFrame, v_d: float, title: str
+) -> list[tuple[str, bytes]]:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     ctrls = list(dict.fromkeys(runs["controller"]))
-    axis_cols = [c for c in runs.columns if c not in ("run_id", "scenario", "network",
-                                                       "controller", "seed")]
+    axis_cols = [
+        c for c in runs.columns if c not in ("run_id", "scenario", "network", "controller", "seed")
+    ]
     num = [c for c in axis_cols if pd.api.types.is_numeric_dtype(runs[c])]
     colour_by = num[0] if num else None
     merged = tr.merge(runs, on="run_id")
     figs = []
-    for qty, label in (("v_f", "speed v_f [m/s]"), ("h_S", "h_S = tau_d v_f - D [m]"),
-                       ("u", "input u [N]")):
+    for qty, label in (
+        ("v_f", "speed v_f [m/s]"),
+        ("h_S", "h_S = tau_d v_f - D [m]"),
+        ("u", "input u [N]"),
+    ):
         ncol = min(4, len(ctrls))
         nrow = math.ceil(len(ctrls) / ncol)
-        fig, axes = plt.subplots(nrow, ncol, figsize=(4 * ncol, 2.8 * nrow), squeeze=False,
-                                 sharex=True, sharey=qty != "u")
+        fig, axes = plt.subplots(
+            nrow,
+            ncol,
+            figsize=(4 * ncol, 2.8 * nrow),
+            squeeze=False,
+            sharex=True,
+            sharey=qty != "u",
+        )
         vals = sorted(merged[colour_by].unique()) if colour_by else [None]
         cmap = plt.get_cmap("viridis", max(len(vals), 2))
         for i, ctrl in enumerate(ctrls):
@@ -123,8 +135,11 @@ def _energy_figure(metrics: pd.DataFrame, keys: list[str]) -> bytes:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    pivot = metrics.groupby(["controller", *keys], sort=False)["energy_a2"].mean().unstack(keys) \
-        if keys else metrics.groupby("controller", sort=False)["energy_a2"].mean()
+    pivot = (
+        metrics.groupby(["controller", *keys], sort=False)["energy_a2"].mean().unstack(keys)
+        if keys
+        else metrics.groupby("controller", sort=False)["energy_a2"].mean()
+    )
     fig, ax = plt.subplots(figsize=(9, 3.5))
     pivot.plot.bar(ax=ax)
     ax.set_ylabel("mean integral of (u/M)^2 dt [m^2/s^3]")
@@ -147,48 +162,61 @@ def _claims(summary: pd.DataFrame) -> list[tuple[str, str, str]]:
     if has("paper"):
         r = by.loc["paper"]
         safe = r["collided"] == 0 and r["left_safe_set"] == 0
-        out.append((
-            "The paper's QP (QP gen, headway barrier, free slacks) keeps the follower in the "
-            "safe set h_S <= 0.",
-            f"{int(r['left_safe_set'])} of {int(r['vehicles'])} vehicles left the safe set, "
-            f"{int(r['collided'])} collided (max h_S {summary.loc[summary.controller == 'paper', 'max_h_S'].max():.3g} m).",
-            "reproduces" if safe else "does not reproduce",
-        ))
+        out.append(
+            (
+                "The paper's QP (QP gen, headway barrier, free slacks) keeps the follower in the "
+                "safe set h_S <= 0.",
+                f"{int(r['left_safe_set'])} of {int(r['vehicles'])} vehicles left the safe set, "
+                f"{int(r['collided'])} collided (max h_S {summary.loc[summary.controller == 'paper', 'max_h_S'].max():.3g} m).",
+                "reproduces" if safe else "does not reproduce",
+            )
+        )
         reached = r["reached_within_T_ud"]
-        out.append((
-            "The paper's QP reaches v_d within the user-defined time T_ud.",
-            f"{int(reached)} of {int(r['vehicles'])} vehicles reached |v_f - v_d| < tol "
-            "within T_ud.",
-            "reproduces" if reached == r["vehicles"] else "partly" if reached else
-            "does not reproduce",
-        ))
+        out.append(
+            (
+                "The paper's QP reaches v_d within the user-defined time T_ud.",
+                f"{int(reached)} of {int(r['vehicles'])} vehicles reached |v_f - v_d| < tol "
+                "within T_ud.",
+                "reproduces"
+                if reached == r["vehicles"]
+                else "partly"
+                if reached
+                else "does not reproduce",
+            )
+        )
     for lb in ("paper+optimal+recovery", "paper+rss+recovery"):
         if has(lb):
             r = by.loc[lb]
-            out.append((
-                f"Safe variant {lb} (this project, not in the paper) avoids collisions.",
-                f"{int(r['collided'])} collisions, {int(r['left_safe_set'])} of "
-                f"{int(r['vehicles'])} vehicles left h_S <= 0, {int(r['reached_within_T_ud'])} "
-                "reached v_d within T_ud.",
-                "holds" if r["collided"] == 0 else "fails",
-            ))
+            out.append(
+                (
+                    f"Safe variant {lb} (this project, not in the paper) avoids collisions.",
+                    f"{int(r['collided'])} collisions, {int(r['left_safe_set'])} of "
+                    f"{int(r['vehicles'])} vehicles left h_S <= 0, {int(r['reached_within_T_ud'])} "
+                    "reached v_d within T_ud.",
+                    "holds" if r["collided"] == 0 else "fails",
+                )
+            )
     ames = [c for c in by.index if c.startswith("ames")]
     if has("paper") and ames:
         e_p = summary[summary.controller == "paper"]["energy_a2_mean"].mean()
         e_a = summary[summary.controller.isin(ames)]["energy_a2_mean"].mean()
-        out.append((
-            "The paper's QP uses more control effort than Ames et al.'s CBF-QPs.",
-            f"mean energy: paper {e_p:.3g}, Ames (all barriers) {e_a:.3g} m^2/s^3 "
-            "(the paper's runs stop at their collision).",
-            "reproduces" if e_p > e_a else "does not reproduce",
-        ))
+        out.append(
+            (
+                "The paper's QP uses more control effort than Ames et al.'s CBF-QPs.",
+                f"mean energy: paper {e_p:.3g}, Ames (all barriers) {e_a:.3g} m^2/s^3 "
+                "(the paper's runs stop at their collision).",
+                "reproduces" if e_p > e_a else "does not reproduce",
+            )
+        )
     if has("no-slack"):
         r = by.loc["no-slack"]
-        out.append((
-            "Without slack the fixed-time QP can be infeasible under input bounds.",
-            f"{int(r['infeasible_steps'])} infeasible steps in {int(r['runs'])} runs.",
-            "reproduces" if r["infeasible_steps"] > 0 else "does not reproduce",
-        ))
+        out.append(
+            (
+                "Without slack the fixed-time QP can be infeasible under input bounds.",
+                f"{int(r['infeasible_steps'])} infeasible steps in {int(r['runs'])} runs.",
+                "reproduces" if r["infeasible_steps"] > 0 else "does not reproduce",
+            )
+        )
     return out
 
 
@@ -202,8 +230,7 @@ def _table_html(df: pd.DataFrame) -> str:
 
 
 def _table_md(df: pd.DataFrame) -> str:
-    lines = ["| " + " | ".join(map(str, df.columns)) + " |",
-             "|" + "---|" * len(df.columns)]
+    lines = ["| " + " | ".join(map(str, df.columns)) + " |", "|" + "---|" * len(df.columns)]
     lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in df.itertuples(index=False)]
     return "\n".join(lines)
 
@@ -223,8 +250,9 @@ def write_report(out_dir: Path | str, *, v_d: float = 22.0) -> tuple[Path, Path]
     title = str(spec.get("name", out.name))
     driver = str(spec.get("controlled", "ego"))
     traces = _load_traces(out, runs, driver)
-    axis_cols = [c for c in runs.columns if c not in ("run_id", "scenario", "network",
-                                                       "controller", "seed")]
+    axis_cols = [
+        c for c in runs.columns if c not in ("run_id", "scenario", "network", "controller", "seed")
+    ]
     cat = [c for c in axis_cols if not pd.api.types.is_numeric_dtype(runs[c])]
     figures: list[tuple[str, str, bytes]] = []
     groups = [((), runs)] if not cat else list(runs.groupby(cat, sort=False))
@@ -232,7 +260,9 @@ def write_report(out_dir: Path | str, *, v_d: float = 22.0) -> tuple[Path, Path]
         kt = key if isinstance(key, tuple) else (key,)
         tag = ", ".join(f"{c} = {v}" for c, v in zip(cat, kt, strict=True))
         sub_tr = traces[traces["run_id"].isin(grp["run_id"])]
-        for qty, png in _time_figures(sub_tr, grp, v_d, f"{title}{' [' + tag + ']' if tag else ''}"):
+        for qty, png in _time_figures(
+            sub_tr, grp, v_d, f"{title}{' [' + tag + ']' if tag else ''}"
+        ):
             fname = f"{qty}{'_' + '_'.join(map(str, kt)) if tag else ''}.png"
             figures.append((f"{qty} over time{' (' + tag + ')' if tag else ''}", fname, png))
     if "energy_a2" in metrics.columns and not metrics.empty:
@@ -242,8 +272,11 @@ def write_report(out_dir: Path | str, *, v_d: float = 22.0) -> tuple[Path, Path]
     for _, fname, png in figures:
         (fig_dir / fname).write_bytes(png)
     claims = _claims(summary) if not summary.empty else []
-    failed = metrics[metrics.get("run_status", pd.Series(dtype=str)) == "error"] \
-        if "run_status" in metrics.columns else metrics.iloc[0:0]
+    failed = (
+        metrics[metrics.get("run_status", pd.Series(dtype=str)) == "error"]
+        if "run_status" in metrics.columns
+        else metrics.iloc[0:0]
+    )
     desc = html.escape(str(spec.get("description", "")))
     parts = [
         "<!DOCTYPE html><html><head><meta charset='utf-8'>",
@@ -256,24 +289,43 @@ def write_report(out_dir: Path | str, *, v_d: float = 22.0) -> tuple[Path, Path]
         " Built from the files in this folder only.</p>",
         "<h2>Where the measurement agrees with the paper and where it does not</h2>",
         "<table class='claims'><tr><th>claim</th><th>measured</th><th>verdict</th></tr>",
-        *[f"<tr><td>{html.escape(c)}</td><td>{html.escape(m)}</td><td><b>{v}</b></td></tr>"
-          for c, m, v in claims],
+        *[
+            f"<tr><td>{html.escape(c)}</td><td>{html.escape(m)}</td><td><b>{v}</b></td></tr>"
+            for c, m, v in claims
+        ],
         "</table>",
-        "<h2>Comparison table (summary.csv)</h2>", _table_html(summary),
+        "<h2>Comparison table (summary.csv)</h2>",
+        _table_html(summary),
     ]
-    md = [f"# {title}", "", str(spec.get("description", "")), "",
-          f"{len(runs)} runs, {len(metrics)} measured vehicles, {len(failed)} failed runs.", "",
-          "## Where the measurement agrees with the paper and where it does not", "",
-          "| claim | measured | verdict |", "|---|---|---|",
-          *[f"| {c} | {m} | **{v}** |" for c, m, v in claims], "",
-          "## Comparison table (summary.csv)", "", _table_md(summary), ""]
+    md = [
+        f"# {title}",
+        "",
+        str(spec.get("description", "")),
+        "",
+        f"{len(runs)} runs, {len(metrics)} measured vehicles, {len(failed)} failed runs.",
+        "",
+        "## Where the measurement agrees with the paper and where it does not",
+        "",
+        "| claim | measured | verdict |",
+        "|---|---|---|",
+        *[f"| {c} | {m} | **{v}** |" for c, m, v in claims],
+        "",
+        "## Comparison table (summary.csv)",
+        "",
+        _table_md(summary),
+        "",
+    ]
     for caption, fname, png in figures:
         b64 = base64.b64encode(png).decode()
-        parts.append(f"<h2>{html.escape(caption)}</h2><img alt='{html.escape(caption)}' "
-                     f"src='data:image/png;base64,{b64}'>")
+        parts.append(
+            f"<h2>{html.escape(caption)}</h2><img alt='{html.escape(caption)}' "
+            f"src='data:image/png;base64,{b64}'>"
+        )
         md += [f"## {caption}", "", f"![{caption}](figures/{fname})", ""]
     if len(failed):
-        parts.append("<h2>Failed runs</h2>" + _table_html(failed[["run_id", "controller", "error"]]))
+        parts.append(
+            "<h2>Failed runs</h2>" + _table_html(failed[["run_id", "controller", "error"]])
+        )
         md += ["## Failed runs", "", _table_md(failed[["run_id", "controller", "error"]]), ""]
     parts.append("</body></html>")
     html_path, md_path = out / "report.html", out / "report.md"

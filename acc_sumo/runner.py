@@ -78,9 +78,19 @@ def execute_run(run: RunSpec, out_root: str, reach_tol: float = 0.1, T_ud: float
         return "skipped"
     tmp = runs_dir / f".{run.run_id}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
     tmp.mkdir(parents=True)
-    (tmp / "run.json").write_text(json.dumps(
-        {"run_id": run.run_id, "controller": run.controller, "seed": run.seed,
-         "axes": dict(run.axes), "scenario": run.scenario}, indent=1, default=str))
+    (tmp / "run.json").write_text(
+        json.dumps(
+            {
+                "run_id": run.run_id,
+                "controller": run.controller,
+                "seed": run.seed,
+                "axes": dict(run.axes),
+                "scenario": run.scenario,
+            },
+            indent=1,
+            default=str,
+        )
+    )
     status = "ok"
     try:
         spec = parse_scenario(run.scenario, run.base_dir)
@@ -89,8 +99,9 @@ def execute_run(run: RunSpec, out_root: str, reach_tol: float = 0.1, T_ud: float
             status = "error"
             (tmp / "error.txt").write_text(res.error)
         controlled = run.controlled
-        rows = run_metrics(res.trace(), res.events(), spec, controlled,
-                           reach_tol=reach_tol, T_ud=T_ud)
+        rows = run_metrics(
+            res.trace(), res.events(), spec, controlled, reach_tol=reach_tol, T_ud=T_ud
+        )
         if not rows:
             raise RuntimeError(f"no trace rows for driver {controlled!r}")
         for r in rows:
@@ -124,16 +135,26 @@ class _Progress:
         width = 30
         fill = int(width * self.done / max(self.total, 1))
         bar = "#" * fill + "-" * (width - fill)
-        print(f"\r[{bar}] {self.done}/{self.total} runs, {self.failed} failed, "
-              f"{el:5.0f} s elapsed, eta {eta:5.0f} s", end="", file=sys.stderr, flush=True)
+        print(
+            f"\r[{bar}] {self.done}/{self.total} runs, {self.failed} failed, "
+            f"{el:5.0f} s elapsed, eta {eta:5.0f} s",
+            end="",
+            file=sys.stderr,
+            flush=True,
+        )
 
     def close(self) -> None:
         if self.enabled:
             print(file=sys.stderr)
 
 
-def _local(todo: Sequence[RunSpec], out: Path, workers: int, spec: ExperimentSpec,
-           tick: Callable[[str], None]) -> None:
+def _local(
+    todo: Sequence[RunSpec],
+    out: Path,
+    workers: int,
+    spec: ExperimentSpec,
+    tick: Callable[[str], None],
+) -> None:
     if workers <= 1:
         for run in todo:
             tick(execute_run(run, str(out), spec.reach_tol, spec.T_ud))
@@ -145,22 +166,35 @@ def _local(todo: Sequence[RunSpec], out: Path, workers: int, spec: ExperimentSpe
             tick(f.result())
 
 
-def _dask(todo: Sequence[RunSpec], out: Path, workers: int, spec: ExperimentSpec,
-          tick: Callable[[str], None], scheduler: str | None) -> None:
+def _dask(
+    todo: Sequence[RunSpec],
+    out: Path,
+    workers: int,
+    spec: ExperimentSpec,
+    tick: Callable[[str], None],
+    scheduler: str | None,
+) -> None:
     try:
         from distributed import Client, LocalCluster, as_completed as dask_completed
     except ImportError as err:  # pragma: no cover - dependency declared
         raise ConfigError("--executor dask needs the 'distributed' package") from err
     cluster = None
     if scheduler is None:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+        cluster = LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+        )
         client = Client(cluster)
     else:
         client = Client(scheduler)
     try:
-        futs = client.map(execute_run, list(todo), out_root=str(out), reach_tol=spec.reach_tol,
-                          T_ud=spec.T_ud, pure=False)
+        futs = client.map(
+            execute_run,
+            list(todo),
+            out_root=str(out),
+            reach_tol=spec.reach_tol,
+            T_ud=spec.T_ud,
+            pure=False,
+        )
         for f in dask_completed(futs):
             tick(f.result())
     finally:
