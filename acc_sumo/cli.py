@@ -102,7 +102,7 @@ def _run(args: argparse.Namespace) -> int:
         metrics = run_experiment(
             spec, out, workers=args.workers, executor=args.executor, scheduler=args.scheduler
         )
-        failed = int((metrics.get("run_status") == "error").sum()) if len(metrics) else 0
+        failed = int((metrics["run_status"] == "error").sum()) if len(metrics) else 0
         print(
             f"wrote {out / 'metrics.csv'} ({len(metrics)} rows, {failed} failed) and "
             f"{out / 'summary.csv'}"
@@ -113,6 +113,11 @@ def _run(args: argparse.Namespace) -> int:
             html_path, _ = write_report(out)
             print(f"wrote {html_path}")
         return 0
+    if kind == "acc_doa":
+        from .doa import run_doa_file
+
+        print(run_doa_file(path, out))
+        return 0
     if kind in ("two_robot", "two_robot_domain"):
         from . import unicycle
 
@@ -122,7 +127,9 @@ def _run(args: argparse.Namespace) -> int:
     if kind != "scenario":
         from .errors import check_choice
 
-        check_choice("kind", kind, ("experiment", "scenario", "two_robot", "two_robot_domain"))
+        check_choice(
+            "kind", kind, ("experiment", "scenario", "acc_doa", "two_robot", "two_robot_domain")
+        )
     from .sumo.loop import run_scenario_file
 
     result = run_scenario_file(path, out)

@@ -161,13 +161,14 @@ def _claims(summary: pd.DataFrame) -> list[tuple[str, str, str]]:
 
     if has("paper"):
         r = by.loc["paper"]
+        worst = summary.loc[summary.controller == "paper", "max_h_S"].max()
         safe = r["collided"] == 0 and r["left_safe_set"] == 0
         out.append(
             (
                 "The paper's QP (QP gen, headway barrier, free slacks) keeps the follower in the "
                 "safe set h_S <= 0.",
                 f"{int(r['left_safe_set'])} of {int(r['vehicles'])} vehicles left the safe set, "
-                f"{int(r['collided'])} collided (max h_S {summary.loc[summary.controller == 'paper', 'max_h_S'].max():.3g} m).",
+                f"{int(r['collided'])} collided (max h_S {worst:.3g} m).",
                 "reproduces" if safe else "does not reproduce",
             )
         )

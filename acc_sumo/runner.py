@@ -40,8 +40,8 @@ import pandas as pd
 
 from .errors import ConfigError, check_choice
 from .experiment import ExperimentSpec, RunSpec, expand
-from .tomlw import dumps as toml_dumps
 from .metrics import run_metrics, summarise
+from .tomlw import dumps as toml_dumps
 
 __all__ = ["EXECUTORS", "TIMING_COLUMNS", "collect", "execute_run", "run_experiment"]
 
@@ -175,7 +175,8 @@ def _dask(
     scheduler: str | None,
 ) -> None:
     try:
-        from distributed import Client, LocalCluster, as_completed as dask_completed
+        from distributed import Client, LocalCluster
+        from distributed import as_completed as dask_completed
     except ImportError as err:  # pragma: no cover - dependency declared
         raise ConfigError("--executor dask needs the 'distributed' package") from err
     cluster = None

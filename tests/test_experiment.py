@@ -113,7 +113,7 @@ def test_expansion_and_hashes(tmp_path: Path) -> None:
         ),
     ],
 )
-def test_bad_experiment_fails_before_any_run(tmp_path: Path, edit, match: str) -> None:  # type: ignore[no-untyped-def]
+def test_bad_experiment_fails_before_any_run(tmp_path: Path, edit, match: str) -> None:
     p = small(tmp_path)
     p.write_text(edit(p.read_text()))
     with pytest.raises(ConfigError, match=match):
@@ -216,13 +216,13 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path: Path) -> None:
 
 
 @pytest.mark.sumo
-def test_failing_run_is_recorded_and_others_go_on(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+def test_failing_run_is_recorded_and_others_go_on(tmp_path: Path, monkeypatch) -> None:
     import acc_sumo.sumo.loop as loop
 
     spec = load_experiment(small(tmp_path, horizon=1.0))
     real = loop.run_scenario
 
-    def flaky(scenario, out_dir, **kw):  # type: ignore[no-untyped-def]
+    def flaky(scenario, out_dir, **kw):
         if scenario.platoons[0].speeds[1] == 27.0 and "ames" in str(scenario.drivers["ego"].kind):
             raise RuntimeError("boom")
         return real(scenario, out_dir, **kw)

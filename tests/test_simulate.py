@@ -109,13 +109,13 @@ def test_metrics_on_known_trace() -> None:
 
 # ----------------------------------------------------------------- honest reproduction
 @pytest.fixture(scope="module")
-def paper_runs():  # type: ignore[no-untyped-def]
+def paper_runs():
     metrics, traces = run_paper_study(vf0s=[18.0], workers=2, progress=False)
     return metrics.set_index("controller"), traces
 
 
 @pytest.mark.slow
-def test_paper_scenario_measured(paper_runs) -> None:  # type: ignore[no-untyped-def]
+def test_paper_scenario_measured(paper_runs) -> None:
     """v_f(0) = 18, v_l = 10 constant, D(0) = 150, dt = 0.01, 20 s; default weights.
 
     Asserts what was measured (README table); nothing is tuned per controller.
@@ -143,7 +143,7 @@ def test_paper_scenario_measured(paper_runs) -> None:  # type: ignore[no-untyped
     assert ns.infeasible_steps == steps and not ns.reached_within_T_ud
 
 
-def test_demo_cli_writes_outputs(tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_demo_cli_writes_outputs(tmp_path) -> None:
     rc = main(
         [
             "demo",
@@ -164,7 +164,7 @@ def test_demo_cli_writes_outputs(tmp_path) -> None:  # type: ignore[no-untyped-d
         assert (tmp_path / name).exists()
 
 
-def test_cli_bad_controller_names_closest(capsys) -> None:  # type: ignore[no-untyped-def]
+def test_cli_bad_controller_names_closest(capsys) -> None:
     rc = main(["demo", "--controllers", "papr", "--out", "/tmp/never"])
     assert rc == 2
     assert "did you mean 'paper'" in capsys.readouterr().err
