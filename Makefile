@@ -1,5 +1,7 @@
 # Two entry points, both self-contained on a machine with nothing but Python 3:
-#   make demo  -> creates .venv, installs acc_sumo, runs the paper's ACC comparison
+#   make demo  -> creates .venv, installs acc_sumo, runs the paper's ACC study in SUMO
+#                 (experiments/paper_acc.toml -> results/paper_acc/{metrics,summary}.csv,
+#                 report.html) and the domain-of-attraction study (results/paper_doa)
 #   make test  -> same set-up, runs the test suite (pytest, ruff, mypy)
 PYTHON ?= python3
 VENV   := .venv
@@ -20,7 +22,8 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 demo: $(STAMP)
-	$(BIN)/acc-sumo demo
+	$(BIN)/acc-sumo run experiments/paper_acc.toml --out results/paper_acc
+	$(BIN)/acc-sumo run experiments/paper_doa.toml --out results/paper_doa
 
 lint: $(STAMP)
 	$(BIN)/ruff check acc_sumo tests

@@ -1,0 +1,48 @@
+"""SUMO co-simulation: networks, scenarios, the libsumo bridge and the control loop.
+
+- :mod:`.networks`: ``build_network(name)`` / ``build_all()`` (netconvert of the
+  eclipse-sumo package) for the ``straight``, ``ring`` and ``highway`` networks;
+- :mod:`.scenario`: ``load_scenario(path)`` -> frozen, validated :class:`ScenarioSpec`;
+- :mod:`.profiles`: scripted lead accelerations (also usable with ``simulate_acc``);
+- :mod:`.routes`: placement of platoons and the generated SUMO route file;
+- :mod:`.bridge`: :class:`SumoBridge`, the only importer of libsumo;
+- :mod:`.loop`: ``run_scenario(spec, out_dir)`` / ``run_scenario_file(path, out_dir)``;
+- :mod:`.trace`: Parquet trace and CSV events.
+
+Names are imported lazily, so ``acc_sumo.sumo.networks`` works without loading libsumo.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+__all__ = [
+    "RunResult",
+    "ScenarioSpec",
+    "SumoBridge",
+    "build_all",
+    "build_network",
+    "load_scenario",
+    "parse_scenario",
+    "run_scenario",
+    "run_scenario_file",
+]
+
+_WHERE = {
+    "RunResult": "loop",
+    "run_scenario": "loop",
+    "run_scenario_file": "loop",
+    "ScenarioSpec": "scenario",
+    "load_scenario": "scenario",
+    "parse_scenario": "scenario",
+    "SumoBridge": "bridge",
+    "build_all": "networks",
+    "build_network": "networks",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _WHERE:
+        return getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,0 +1,346 @@
+"""SumoBridge: the only module of acc_sumo that imports libsumo.
+
+One libsumo simulation per process (SPEC section 7: a second ``libsumo.start`` silently
+replaces the first), so :class:`SumoBridge` refuses to start while another bridge of the
+same process is open. It is a context manager that always closes SUMO, also when the
+``with`` block raises. Every libsumo error is re-raised as
+:class:`~acc_sumo.errors.SimulationError` (``raise ... from``).
+
+SUMO is started with
+
+    --step-length DT --seed SEED --no-step-log --time-to-teleport -1
+    --collision.action warn --collision.mingap-factor 0
+
+so vehicles are never teleported, a collision is a physical overlap (gap < 0, not
+gap < minGap), and collisions are reported by ``simulation.getCollisions()`` after each
+step (collected by :meth:`SumoBridge.step`). SUMO's own warnings go to the log file only
+(``--no-warnings`` unless ``quiet=False``).
+
+Measured with libsumo 1.28 (see ``tests/test_sumo_bridge.py``):
+
+- speed mode 32 + ``setAcceleration(id, a, dt)`` gives ``v_new = max(0, v + a dt)`` to
+  round-off (~2e-15 m/s) and ``x_new = x + v_new dt``; the vType's accel/decel do not
+  clamp (a cap does apply near 50 m/s, far above the speeds used here);
+- ``getLeader(id, dist)`` returns ``(leader, gap - minGap_follower)`` and may return a
+  leader beyond ``dist``: :meth:`leaders` adds minGap back and cuts at ``max_range``;
+- vehicles with ``depart=0`` appear after the first ``simulationStep`` at their departPos
+  and departSpeed (they do not move in that step).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+
+from ..errors import ConfigError, SimulationError, check_positive
+
+with contextlib.redirect_stdout(io.StringIO()):  # libsumo prints a pyarrow-version notice
+    import libsumo
+
+__all__ = ["SPEED_MODE_RAW", "SUMO_ERRORS", "Collision", "SumoBridge"]
+
+#: libsumo's error types (TraCIException for bad requests, FatalTraCIError when no sim)
+SUMO_ERRORS: tuple[type[BaseException], ...] = (
+    libsumo.TraCIException,
+    libsumo.FatalTraCIError,
+    RuntimeError,
+)
+
+#: speed mode under which setAcceleration is applied exactly (no safe-speed, accel or
+#: decel clamps; only "disregard right of way within intersections" set)
+SPEED_MODE_RAW = 32
+
+_active: SumoBridge | None = None  # the bridge holding this process's libsumo
+
+
+@dataclass(frozen=True)
+class Collision:
+    """One collision reported by SUMO in a step (speeds in m/s, pos in m on ``lane``)."""
+
+    collider: str
+    victim: str
+    kind: str
+    collider_speed: float
+    victim_speed: float
+    lane: str
+    pos: float
+
+
+class SumoBridge:
+    """A libsumo simulation with batch getters and setters over lists of vehicle ids.
+
+    Args:
+        net_file: the ``.net.xml`` to load.
+        route_files: route files (vTypes, routes, vehicles, flows) to load.
+        step_length: simulation step [s], > 0.
+        seed: SUMO's random seed (Krauss sigma, flows, speed factors).
+        log_file: where SUMO writes its messages (None: nowhere).
+        quiet: pass ``--no-warnings`` (the log file then holds no warnings).
+        extra_args: further SUMO command-line options.
+    """
+
+    def __init__(
+        self,
+        net_file: Path | str,
+        route_files: Sequence[Path | str] = (),
+        *,
+        step_length: float,
+        seed: int = 0,
+        log_file: Path | str | None = None,
+        quiet: bool = True,
+        extra_args: Sequence[str] = (),
+    ) -> None:
+        self.net_file = Path(net_file)
+        if not self.net_file.is_file():
+            raise ConfigError(f"net_file {str(self.net_file)!r} does not exist")
+        self.route_files = [Path(p) for p in route_files]
+        for p in self.route_files:
+            if not p.is_file():
+                raise ConfigError(f"route file {str(p)!r} does not exist")
+        self.step_length = check_positive("step_length [s]", step_length)
+        if int(seed) != seed:
+            raise ConfigError(f"seed must be an integer, got {seed!r}")
+        self.seed = int(seed)
+        self.log_file = None if log_file is None else Path(log_file)
+        self.quiet = bool(quiet)
+        self.extra_args = [str(a) for a in extra_args]
+        self._open = False
+        self._collisions: list[Collision] = []
+        self._min_gap: dict[str, float] = {}
+
+    # ------------------------------------------------------------------ life cycle
+    def command(self) -> list[str]:
+        """The SUMO command line this bridge starts."""
+        cmd = ["sumo", "-n", str(self.net_file)]
+        if self.route_files:
+            cmd += ["-r", ",".join(str(p) for p in self.route_files)]
+        cmd += [
+            "--step-length", repr(self.step_length),
+            "--seed", str(self.seed),
+            "--no-step-log", "true",
+            "--time-to-teleport", "-1",
+            "--collision.action", "warn",
+            "--collision.mingap-factor", "0",
+        ]  # fmt: skip
+        if self.log_file is not None:
+            cmd += ["--log", str(self.log_file)]
+        if self.quiet:
+            cmd += ["--no-warnings", "true"]
+        return cmd + self.extra_args
+
+    def start(self) -> SumoBridge:
+        """Start SUMO; SimulationError if another bridge is open or SUMO refuses."""
+        global _active
+        if _active is not None:
+            raise SimulationError(
+                "a SUMO simulation is already open in this process (libsumo allows one; "
+                "a second start would silently replace it): close it first or use a "
+                "separate process"
+            )
+        _active = self
+        self._open = True
+        try:
+            libsumo.start(self.command())
+        except SUMO_ERRORS as err:
+            self.close()
+            raise SimulationError(
+                f"SUMO could not start with net {str(self.net_file)!r} and routes "
+                f"{[str(p) for p in self.route_files]}: {err}{self._log_tail()}"
+            ) from err
+        return self
+
+    def close(self) -> None:
+        """Close SUMO (idempotent; safe after a failed start)."""
+        global _active
+        if _active is self:
+            with contextlib.suppress(*SUMO_ERRORS):
+                libsumo.close()
+            _active = None
+        self._open = False
+
+    def __enter__(self) -> SumoBridge:
+        return self.start()
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    @property
+    def is_open(self) -> bool:
+        """True between :meth:`start` and :meth:`close`."""
+        return self._open
+
+    def _log_tail(self) -> str:
+        if self.log_file is None or not self.log_file.exists():
+            return ""
+        lines = [
+            ln for ln in self.log_file.read_text(errors="replace").splitlines() if "rror" in ln
+        ]
+        return ("; SUMO log: " + " | ".join(lines[-5:])) if lines else ""
+
+    def _call(self, what: str, fn: Any, *args: Any) -> Any:
+        if not self._open:
+            raise SimulationError(f"{what}: the SUMO simulation is not open")
+        try:
+            return fn(*args)
+        except SUMO_ERRORS as err:
+            raise SimulationError(f"SUMO error in {what}{args!r}: {err}") from err
+
+    # ------------------------------------------------------------------ stepping
+    @property
+    def time(self) -> float:
+        """Current simulation time [s]."""
+        return float(self._call("simulation.getTime", libsumo.simulation.getTime))
+
+    def step(self) -> list[Collision]:
+        """Advance one step; returns (and keeps) the collisions SUMO reported in it."""
+        self._call("simulationStep", libsumo.simulationStep)
+        raw = self._call("simulation.getCollisions", libsumo.simulation.getCollisions)
+        self._collisions = [
+            Collision(
+                c.collider, c.victim, c.type, c.colliderSpeed, c.victimSpeed, c.lane, c.pos
+            )
+            for c in raw
+        ]
+        return self._collisions
+
+    @property
+    def collisions(self) -> list[Collision]:
+        """Collisions of the last step."""
+        return list(self._collisions)
+
+    def vehicle_ids(self) -> tuple[str, ...]:
+        """Ids of the vehicles currently in the network."""
+        return tuple(self._call("vehicle.getIDList", libsumo.vehicle.getIDList))
+
+    def pending_ids(self) -> tuple[str, ...]:
+        """Ids of vehicles due to depart but not yet inserted (insertion blocked)."""
+        return tuple(self._call("simulation.getPendingVehicles",
+                                libsumo.simulation.getPendingVehicles))
+
+    def arrived_ids(self) -> tuple[str, ...]:
+        """Ids of the vehicles that left the network in the last step."""
+        return tuple(self._call("simulation.getArrivedIDList",
+                                libsumo.simulation.getArrivedIDList))
+
+    # ------------------------------------------------------------------ adding
+    def add_route(self, route_id: str, edges: Sequence[str]) -> None:
+        """Add a route (SimulationError naming the edge if one is unknown)."""
+        self._call("route.add", libsumo.route.add, route_id, list(edges))
+
+    def add_vehicle(
+        self,
+        veh_id: str,
+        route_id: str,
+        type_id: str,
+        *,
+        depart: str = "now",
+        depart_lane: str = "first",
+        depart_pos: float | str = "base",
+        depart_speed: float | str = "0",
+    ) -> None:
+        """Add a vehicle (pos in m, speed in m/s; SUMO's keywords also accepted)."""
+        self._call(
+            "vehicle.add", libsumo.vehicle.add, veh_id, route_id, type_id, depart,
+            str(depart_lane), str(depart_pos), str(depart_speed),
+        )  # fmt: skip
+
+    # ------------------------------------------------------------------ getters
+    def speeds(self, ids: Sequence[str]) -> np.ndarray:
+        """Speeds [m/s] of ``ids``."""
+        get = libsumo.vehicle.getSpeed
+        return np.array([self._call("vehicle.getSpeed", get, i) for i in ids], dtype=float)
+
+    def accelerations(self, ids: Sequence[str]) -> np.ndarray:
+        """Accelerations [m/s^2] of ``ids`` over the last step ((v - v_prev) / dt)."""
+        get = libsumo.vehicle.getAcceleration
+        return np.array([self._call("vehicle.getAcceleration", get, i) for i in ids], dtype=float)
+
+    def lane_positions(self, ids: Sequence[str]) -> np.ndarray:
+        """Front-bumper positions [m] of ``ids`` on their current lanes."""
+        get = libsumo.vehicle.getLanePosition
+        return np.array([self._call("vehicle.getLanePosition", get, i) for i in ids], dtype=float)
+
+    def lane_ids(self, ids: Sequence[str]) -> list[str]:
+        """Current lane ids of ``ids``."""
+        return [self._call("vehicle.getLaneID", libsumo.vehicle.getLaneID, i) for i in ids]
+
+    def min_gap(self, veh_id: str) -> float:
+        """minGap [m] of ``veh_id`` (cached: vType minGap is fixed during a run)."""
+        g = self._min_gap.get(veh_id)
+        if g is None:
+            g = float(self._call("vehicle.getMinGap", libsumo.vehicle.getMinGap, veh_id))
+            self._min_gap[veh_id] = g
+        return g
+
+    def leaders(
+        self, ids: Sequence[str], max_range: float
+    ) -> tuple[list[str | None], np.ndarray]:
+        """Leader id and bumper-to-bumper gap [m] of each of ``ids``.
+
+        The gap is ``getLeader(id, max_range)[1] + minGap(id)``: SUMO subtracts the
+        follower's minGap. A leader farther than ``max_range`` [m] counts as none
+        (id None, gap inf); SUMO looks only along the route's best lanes.
+        """
+        check_positive("max_range [m]", max_range)
+        get = libsumo.vehicle.getLeader
+        out_ids: list[str | None] = []
+        gaps = np.full(len(ids), math.inf)
+        for k, vid in enumerate(ids):
+            res = self._call("vehicle.getLeader", get, vid, max_range)
+            if res is None or not res[0] or res[0] == vid:  # alone on a loop: itself
+                out_ids.append(None)
+                continue
+            gap = float(res[1]) + self.min_gap(vid)
+            if gap > max_range:
+                out_ids.append(None)
+                continue
+            out_ids.append(res[0])
+            gaps[k] = gap
+        return out_ids, gaps
+
+    # ------------------------------------------------------------------ setters
+    def set_speed_mode(self, ids: Sequence[str], mode: int = SPEED_MODE_RAW) -> None:
+        """Set SUMO's speed mode (bit field, 0..127; 32 = raw commands) of ``ids``."""
+        if not 0 <= int(mode) <= 127:
+            raise ConfigError(f"speed mode must be an integer in [0, 127], got {mode!r}")
+        for i in ids:
+            self._call("vehicle.setSpeedMode", libsumo.vehicle.setSpeedMode, i, int(mode))
+
+    def set_lane_change_mode(self, ids: Sequence[str], mode: int) -> None:
+        """Set SUMO's lane-change mode (bit field; 0 = never change lanes) of ``ids``."""
+        for i in ids:
+            self._call(
+                "vehicle.setLaneChangeMode", libsumo.vehicle.setLaneChangeMode, i, int(mode)
+            )
+
+    def set_accelerations(
+        self, ids: Sequence[str], accel: np.ndarray, duration: float | None = None
+    ) -> None:
+        """Command acceleration ``accel[i]`` [m/s^2] to ``ids[i]`` for ``duration`` [s].
+
+        ``duration`` defaults to one step, so the command must be repeated every step.
+        With speed mode 32 the next speed is exactly ``max(0, v + a dt)``.
+        """
+        a = np.asarray(accel, dtype=float)
+        if a.shape != (len(ids),):
+            raise ConfigError(f"accel must have shape ({len(ids)},), got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            bad = [ids[int(k)] for k in np.flatnonzero(~np.isfinite(a))]
+            raise SimulationError(f"non-finite acceleration commanded to vehicles {bad}")
+        d = self.step_length if duration is None else check_positive("duration [s]", duration)
+        setter = libsumo.vehicle.setAcceleration
+        for vid, ak in zip(ids, a.tolist(), strict=True):
+            self._call("vehicle.setAcceleration", setter, vid, ak, d)

@@ -1,0 +1,153 @@
+"""Records of a SUMO run: the per-step trace (Parquet, in chunks) and the events (CSV).
+
+Trace columns, one row per step and traced vehicle (units):
+
+    time [s]          scenario time t_k = k dt (0 at insertion)
+    vehicle, driver   SUMO id and driver name of the traced vehicle
+    leader            SUMO id of the current leader ("" when none within leader_range)
+    v_f, v_l [m/s]    speeds of the vehicle and its leader (v_l = v_f when no leader)
+    D [m]             bumper-to-bumper gap (inf when no leader)
+    a_L [m/s^2]       lead acceleration handed to the controller
+    h_S [m]           the paper's h_S = tau_d v_f - D (> 0: outside the safe set)
+    h_G [m^2/s^2]     (v_f - v_d)^2
+    u [N]             QP force (NaN for vehicles SUMO drives)
+    a [m/s^2]         acceleration commanded, (u - F_r(v_f)) / M; for SUMO-driven
+                      vehicles the acceleration SUMO applied over the previous step
+    delta1, delta2    first goal / safety slack of the QP (NaN where none)
+    status            QP status ("optimal", ...; "sumo" for SUMO-driven vehicles)
+    fallback          True when u is the controller's fallback input
+    solve_time_s [s]  the controller's reported solve time (per vehicle)
+
+Rows are buffered and written as a Parquet row group every ``chunk_rows`` rows, so
+memory stays flat however long the run. Events (``events.csv``): time [s], vehicle,
+kind, other (the other vehicle), value (kind-specific number, unit in ``detail``),
+detail.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from ..errors import ConfigError
+
+__all__ = ["EVENT_COLUMNS", "TRACE_SCHEMA", "EventLog", "TraceWriter", "read_trace"]
+
+_F = pa.float64()
+TRACE_SCHEMA = pa.schema([
+    ("time", _F), ("vehicle", pa.string()), ("driver", pa.string()), ("leader", pa.string()),
+    ("v_f", _F), ("v_l", _F), ("D", _F), ("a_L", _F), ("h_S", _F), ("h_G", _F), ("u", _F),
+    ("a", _F), ("delta1", _F), ("delta2", _F), ("status", pa.string()),
+    ("fallback", pa.bool_()), ("solve_time_s", _F),
+])  # fmt: skip
+_FLOAT_COLS = [f.name for f in TRACE_SCHEMA if f.type == _F and f.name != "time"]
+EVENT_COLUMNS = ("time", "vehicle", "kind", "other", "value", "detail")
+
+
+class TraceWriter:
+    """Streams trace rows to a Parquet file in row groups of ``chunk_rows`` rows."""
+
+    def __init__(self, path: Path, chunk_rows: int = 10_000) -> None:
+        if int(chunk_rows) < 1:
+            raise ConfigError(f"chunk_rows must be an integer >= 1, got {chunk_rows!r}")
+        self.path = Path(path)
+        self.chunk_rows = int(chunk_rows)
+        self._writer: pq.ParquetWriter | None = pq.ParquetWriter(str(self.path), TRACE_SCHEMA)
+        self._buf: list[dict[str, Any]] = []
+        self._n_buf = 0
+        self.n_rows = 0
+
+    def append(self, time: float, vehicle: list[str], driver: list[str], leader: list[str],
+               status: list[str], fallback: np.ndarray, **floats: np.ndarray) -> None:
+        """Add one step's rows (every array has one entry per vehicle)."""
+        n = len(vehicle)
+        if n == 0:
+            return
+        missing = set(_FLOAT_COLS) - set(floats)
+        if missing:
+            raise ConfigError(f"trace rows miss columns {sorted(missing)}")
+        cols = {"time": np.full(n, time), "vehicle": vehicle, "driver": driver,
+                "leader": leader, "status": status, "fallback": np.asarray(fallback, bool)}
+        cols.update({k: np.asarray(floats[k], dtype=float) for k in _FLOAT_COLS})
+        self._buf.append(cols)
+        self._n_buf += n
+        if self._n_buf >= self.chunk_rows:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the buffered rows as one row group."""
+        if not self._buf or self._writer is None:
+            return
+        arrays = []
+        for f in TRACE_SCHEMA:
+            parts = [b[f.name] for b in self._buf]
+            if f.type == pa.string():
+                arrays.append(pa.array([s for p in parts for s in p], type=f.type))
+            else:
+                arrays.append(pa.array(np.concatenate(parts), type=f.type))
+        self._writer.write_table(pa.Table.from_arrays(arrays, schema=TRACE_SCHEMA))
+        self.n_rows += self._n_buf
+        self._buf, self._n_buf = [], 0
+
+    def close(self) -> None:
+        """Flush and close the file (idempotent)."""
+        if self._writer is not None:
+            try:
+                self.flush()
+            finally:
+                self._writer.close()
+                self._writer = None
+
+    def __enter__(self) -> TraceWriter:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+
+class EventLog:
+    """Appends events to a CSV file as they happen (flushed on close) and counts them."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self._fh = self.path.open("w", newline="", encoding="utf-8")
+        self._csv = csv.writer(self._fh)
+        self._csv.writerow(EVENT_COLUMNS)
+        self.counts: dict[str, int] = {}
+
+    def add(self, time: float, vehicle: str, kind: str, other: str = "",
+            value: float = float("nan"), detail: str = "") -> None:
+        """Record one event (``value``'s unit goes into ``detail``)."""
+        self._csv.writerow([repr(float(time)), vehicle, kind, other, repr(float(value)), detail])
+        self.counts[kind] = self.counts.get(kind, 0) + 1
+
+    def close(self) -> None:
+        """Close the file (idempotent)."""
+        if not self._fh.closed:
+            self._fh.close()
+
+    def __enter__(self) -> EventLog:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+
+def read_trace(path: Path | str) -> pd.DataFrame:
+    """The trace as a DataFrame (``leader`` "" means no leader)."""
+    return pq.read_table(str(path)).to_pandas()
+
+
+def read_events(path: Path | str) -> pd.DataFrame:
+    """The events as a DataFrame (columns :data:`EVENT_COLUMNS`)."""
+    return pd.read_csv(path, keep_default_na=False, na_values={"value": ["nan"]},
+                       dtype={"vehicle": str, "other": str, "kind": str, "detail": str})

@@ -1,0 +1,45 @@
+<?xml version="1.0" encoding="UTF-8"?>
+
+<!-- generated on 2026-12-14T20:35:31.111199+00:00 by Eclipse SUMO netconvert 1.28.0
+<netconvertConfiguration xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" xsi:noNamespaceSchemaLocation="http://sumo.dlr.de/xsd/netconvertConfiguration.xsd">
+
+    <input>
+        <node-files value="/work/main/networks/straight/straight.nod.xml"/>
+        <edge-files value="/work/main/networks/straight/straight.edg.xml"/>
+    </input>
+
+    <output>
+        <output-file value="/work/main/networks/straight/straight.net.xml"/>
+    </output>
+
+    <processing>
+        <offset.disable-normalization value="true"/>
+    </processing>
+
+    <junctions>
+        <no-turnarounds value="true"/>
+    </junctions>
+
+    <report>
+        <no-warnings value="true"/>
+    </report>
+
+    <random_number>
+        <seed value="0"/>
+    </random_number>
+
+</netconvertConfiguration>
+-->
+
+<net version="1.20" junctionCornerDetail="5" limitTurnSpeed="5.50" xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" xsi:noNamespaceSchemaLocation="http://sumo.dlr.de/xsd/net_file.xsd">
+
+    <location netOffset="0.00,0.00" convBoundary="0.00,0.00,20000.00,0.00" origBoundary="0.00,0.00,20000.00,0.00" projParameter="!"/>
+
+    <edge id="E0" from="s0" to="s1" priority="-1">
+        <lane id="E0_0" index="0" speed="40.00" length="20000.00" shape="0.00,-1.60 20000.00,-1.60"/>
+    </edge>
+
+    <junction id="s0" type="dead_end" x="0.00" y="0.00" incLanes="" intLanes="" shape="0.00,0.00 0.00,-3.20"/>
+    <junction id="s1" type="dead_end" x="20000.00" y="0.00" incLanes="E0_0" intLanes="" shape="20000.00,-3.20 20000.00,0.00"/>
+
+</net>
