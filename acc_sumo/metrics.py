@@ -211,7 +211,7 @@ def run_metrics(
 _SUMMARY = {
     "runs": ("run_id", "nunique"),
     "failed_runs": ("run_failed", "sum"),
-    "vehicles": ("vehicle", "size"),
+    "vehicles": ("vehicle", "count"),
     "collided": ("collided", "sum"),
     "left_safe_set": ("left_safe_set", "sum"),
     "reached_within_T_ud": ("reached_within_T_ud", "sum"),

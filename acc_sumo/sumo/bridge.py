@@ -319,6 +319,11 @@ class SumoBridge:
         for i in ids:
             self._call("vehicle.setSpeedMode", libsumo.vehicle.setSpeedMode, i, int(mode))
 
+    def set_max_speed(self, ids: Sequence[str], speed: float) -> None:
+        """Set the maximum (desired) speed [m/s] of ``ids`` (``vehicle.setMaxSpeed``)."""
+        for i in ids:
+            self._call("vehicle.setMaxSpeed", libsumo.vehicle.setMaxSpeed, i, float(speed))
+
     def set_lane_change_mode(self, ids: Sequence[str], mode: int) -> None:
         """Set SUMO's lane-change mode (bit field; 0 = never change lanes) of ``ids``."""
         for i in ids:

@@ -139,6 +139,9 @@ class _Loop:
         raw = [v for v in self.drivers if self.drivers[v].controlled or self.drivers[v].scripted]
         self.sim.set_speed_mode(raw, SPEED_MODE_RAW)
         self.sim.set_lane_change_mode(raw, 0)
+        for v, d in self.drivers.items():
+            if d.desired_speed is not None:
+                self.sim.set_max_speed([v], d.desired_speed)
 
     def step(self, k: int, last: bool) -> str | None:
         """One step; returns an error message when the run must end."""

@@ -115,6 +115,10 @@ class DriverSpec:
         params: AccParams of a controlled follower (scenario ``[params]`` + overrides).
         model: SUMO car-following attributes (SUMO kinds), e.g. ``sigma``, ``tau``.
         profile: the scripted profile (scripted kinds).
+        desired_speed: SUMO kinds only: the vehicle's maximum (desired) speed [m/s], set
+            with ``vehicle.setMaxSpeed`` right after departure, so that a vehicle can
+            depart faster than it wants to drive (SUMO refuses a departSpeed above the
+            desired speed); None keeps the vType's.
     """
 
     name: str
@@ -124,6 +128,7 @@ class DriverSpec:
     params: AccParams = field(default_factory=AccParams)
     model: Mapping[str, Any] = field(default_factory=dict)
     profile: LeadProfile | None = None
+    desired_speed: float | None = None
 
     @property
     def controlled(self) -> bool:
@@ -215,7 +220,8 @@ class ScenarioSpec:
 _TOP_KEYS = ("kind", "name", "network", "step_length", "horizon", "seed", "leader_range", "record",
              "params", "vtypes", "drivers", "platoons", "flows")
 _DRIVER_KEYS = ("kind", "vtype", "options", "params", "model", "amplitude", "period",
-                "phase", "start", "times", "accels", "file", "time_column", "speed_column")
+                "phase", "start", "times", "accels", "file", "time_column", "speed_column",
+                "desired_speed")
 _PLATOON_KEYS = ("id", "members", "front", "gaps", "speeds", "lane", "route")
 _FLOW_KEYS = ("id", "driver", "route", "period", "begin", "end", "lane", "speed")
 _PARAM_NAMES = tuple(f.name for f in fields(AccParams))
@@ -255,8 +261,14 @@ def _driver(name: str, t: Mapping[str, Any], params: Mapping[str, Any], base_dir
     if extra and kind not in PROFILE_KINDS:
         raise ConfigError(f"{where}: keys {sorted(extra)} are for scripted kinds "
                           f"{list(PROFILE_KINDS)}, not kind {kind!r}")
+    desired = t.get("desired_speed")
+    if desired is not None:
+        if kind not in SUMO_MODELS:
+            raise ConfigError(f"{where} desired_speed is for SUMO kinds {list(SUMO_MODELS)}, "
+                              f"not kind {kind!r}")
+        desired = check_positive(f"{where} desired_speed", desired)
     return DriverSpec(name, kind, vtype, MappingProxyType(options), p,
-                      MappingProxyType(model), profile)
+                      MappingProxyType(model), profile, desired)
 
 
 def _profile(where: str, kind: str, t: Mapping[str, Any], p: AccParams,
