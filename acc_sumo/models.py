@@ -129,6 +129,8 @@ class AccModel:
     params: AccParams = field(default_factory=AccParams)
     n_states: int = 3
     n_inputs: int = 1
+    #: f and g accept stacked states (N, 3); controllers then build rows in bulk
+    supports_batch: bool = True
 
     def f(self, x: np.ndarray, a_L: Any = 0.0, **_: Any) -> np.ndarray:
         x = np.asarray(x, dtype=float)

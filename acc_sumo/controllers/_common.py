@@ -92,3 +92,71 @@ def solve_each(ctrl: Any, X: np.ndarray, n_states: int, **w: Any) -> BatchResult
         per_row[k] = np.broadcast_to(arr, (n,)) if arr.ndim <= 1 else arr
     results = [ctrl.solve(X[i], **{k: v[i] for k, v in per_row.items()}) for i in range(n)]
     return BatchResult.from_results(results, ctrl.n_goal, ctrl.n_safe)
+
+
+#: QP backends a controller can use (see :mod:`acc_sumo.qp`)
+BACKENDS = ("cvxpy", "exact", "clarabel-batch")
+
+
+def make_backend(
+    backend: str,
+    H: np.ndarray,
+    n_rows: int,
+    G_fixed: np.ndarray,
+    h_fixed: np.ndarray,
+    solver_options: dict[str, Any] | None,
+) -> Any:
+    """The QP backend called ``backend`` (one of :data:`BACKENDS`) for this problem shape.
+
+    ``cvxpy``: the reference (one DPP problem, Clarabel); ``exact``: active-set
+    enumeration (exact, vectorised over vehicles); ``clarabel-batch``: all vehicles of a
+    call stacked into one Clarabel problem.
+    """
+    from ..errors import check_choice
+
+    check_choice("backend", backend, BACKENDS)
+    if backend == "cvxpy":
+        from ..qp.cvxpy_clarabel import CvxpyClarabelQP
+
+        return CvxpyClarabelQP(H, n_rows, G_fixed, h_fixed, solver_options)
+    if backend == "exact":
+        from ..qp.exact import ExactQP
+
+        return ExactQP(H, n_rows, G_fixed, h_fixed)
+    from ..qp.clarabel_batch import ClarabelBatchQP
+
+    return ClarabelBatchQP(H, n_rows, G_fixed, h_fixed, solver_options)
+
+
+def batch_result(
+    sol: Any,
+    model: ControlAffineModel,
+    X: np.ndarray,
+    n_inputs: int,
+    n_goal: int,
+    n_safe: int,
+) -> BatchResult:
+    """A :class:`BatchResult` from a backend's ``solve_batch`` answer (vectorised).
+
+    Rows that are not ``"optimal"`` get the model's fallback input and NaN slacks.
+    ``solve_time_s`` is the batch's wall time divided evenly over its vehicles.
+    """
+    N = X.shape[0]
+    status = np.asarray(sol.status, dtype=object)
+    ok = status == STATUS_OPTIMAL
+    scale = np.asarray(model.input_scale, dtype=float)
+    z = np.asarray(sol.z, dtype=float)
+    u = np.where(ok[:, None], np.nan_to_num(z[:, :n_inputs]) * scale, 0.0)
+    if not ok.all():
+        for i in np.flatnonzero(~ok):
+            u[i] = np.asarray(model.fallback_input(X[i]), dtype=float)
+    d1 = np.where(ok[:, None], z[:, n_inputs : n_inputs + n_goal], np.nan)
+    d2 = np.where(ok[:, None], z[:, n_inputs + n_goal : n_inputs + n_goal + n_safe], np.nan)
+    return BatchResult(
+        u=u,
+        delta1=d1.reshape(N, n_goal),
+        delta2=d2.reshape(N, n_safe),
+        status=status,
+        fallback=~ok,
+        solve_time_s=np.full(N, float(sol.solve_time_s) / max(N, 1)),
+    )

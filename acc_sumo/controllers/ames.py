@@ -24,8 +24,7 @@ import numpy as np
 from ..barriers import SpeedGoal, acc_barrier, lie
 from ..errors import ConfigError, check_choice, check_positive
 from ..models import AccModel, AccParams
-from ..qp.cvxpy_clarabel import CvxpyClarabelQP
-from ._common import check_state, make_result, solve_each
+from ._common import batch_result, check_state, make_backend, make_result
 from .base import BatchResult, ControlResult
 
 __all__ = ["AMES_BARRIERS", "AmesCbfQp"]
@@ -44,6 +43,7 @@ class AmesCbfQp:
         gamma: CBF rate [1/s], > 0.
         p_sc: weight of the CLF slack, > 0 (small values make the follower stall short
             of v_d).
+        backend: "cvxpy" (reference), "exact" or "clarabel-batch".
     """
 
     def __init__(
@@ -54,6 +54,7 @@ class AmesCbfQp:
         gamma: float = 1.0,
         p_sc: float = 1.0,
         solver_options: dict[str, Any] | None = None,
+        backend: str = "cvxpy",
     ) -> None:
         self.params = params if params is not None else AccParams()
         if not isinstance(self.params, AccParams):
@@ -70,23 +71,51 @@ class AmesCbfQp:
         M, um = self.params.M, self.params.u_max
         H = np.array([2.0, 2.0 * self.p_sc])
         G_fixed = np.array([[M, 0.0], [-M, 0.0]])
-        self.qp = CvxpyClarabelQP(H, 2, G_fixed, np.array([um, um]), solver_options)
+        self.backend = backend
+        self.qp = make_backend(backend, H, 2, G_fixed, np.array([um, um]), solver_options)
         self.fixed_names = ("u_max", "u_min")
         self.row_names = ("clf:speed", f"cbf:{self.barrier}")
 
     def is_dpp(self) -> bool:
-        return self.qp.is_dpp()
+        return bool(self.qp.is_dpp()) if hasattr(self.qp, "is_dpp") else False
+
+    def rows_batch(
+        self, X: np.ndarray, a_L: Any = 0.0
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``G`` (N, 2, 2), ``h`` (N, 2), ``q`` (N, 2), ``V`` and ``h_S`` for N states.
+
+        Rows: ``L_gV M a - delta <= -L_fV - eps V`` and ``L_g h M a <= -L_f h - gamma h``;
+        ``q = [-2 F_r / M, 0]`` (the cost's linear term in ``a = u/M``).
+        """
+        X = np.asarray(X, dtype=float)
+        N, M = X.shape[0], self.params.M
+        V, LfV, LgV = lie(self.goal, self.model, X, a_L=a_L)
+        hS, Lfh, Lgh = lie(self.safety, self.model, X, a_L=a_L)
+        G = np.zeros((N, 2, 2))
+        G[:, 0, 0] = np.asarray(LgV)[:, 0] * M
+        G[:, 0, 1] = -1.0
+        G[:, 1, 0] = np.asarray(Lgh)[:, 0] * M
+        h = np.stack([-LfV - self.eps * V, -Lfh - self.gamma * hS], axis=-1)
+        q = np.zeros((N, 2))
+        q[:, 0] = -2.0 * self.params.drag(X[:, 0]) / M
+        return G, h, q, np.asarray(V), np.asarray(hS)
 
     def solve(self, x: Any, a_L: float = 0.0) -> ControlResult:
         x = check_state(x, 3)
-        M = self.params.M
-        V, LfV, LgV = lie(self.goal, self.model, x, a_L=a_L)
-        hS, Lfh, Lgh = lie(self.safety, self.model, x, a_L=a_L)
-        G = np.array([[float(LgV[0]) * M, -1.0], [float(Lgh[0]) * M, 0.0]])
-        h = np.array([-LfV - self.eps * V, -Lfh - self.gamma * hS])
-        q = np.array([-2.0 * self.params.drag(x[0]) / M, 0.0])
-        sol = self.qp.solve(G, h, q)
-        return make_result(sol, self.model, x, 1, 1, 0, self.row_names, self.fixed_names, V, hS)
+        G, h, q, V, hS = self.rows_batch(x[None, :], a_L=a_L)
+        sol = self.qp.solve(G[0], h[0], q[0])
+        return make_result(
+            sol, self.model, x, 1, 1, 0, self.row_names, self.fixed_names, V[0], hS[0]
+        )
 
     def solve_batch(self, X: Any, a_L: Any = 0.0) -> BatchResult:
-        return solve_each(self, X, 3, a_L=a_L)
+        """All rows of ``X`` (N, 3); one backend call unless the backend is cvxpy."""
+        from ..errors import check_finite_array
+
+        X = check_finite_array("X", X, (-1, 3))
+        if not hasattr(self.qp, "solve_batch"):
+            from ._common import solve_each
+
+            return solve_each(self, X, 3, a_L=a_L)
+        G, h, q, _, _ = self.rows_batch(X, a_L=a_L)
+        return batch_result(self.qp.solve_batch(G, h, q), self.model, X, 1, 1, 0)

@@ -33,8 +33,7 @@ from ..barriers import ScalarFunction, SpeedGoal, acc_barrier, lie
 from ..errors import ConfigError, check_positive
 from ..fxts import fixed_time_gains
 from ..models import AccModel, AccParams, ControlAffineModel
-from ..qp.cvxpy_clarabel import CvxpyClarabelQP
-from ._common import check_state, make_result, solve_each, weight_vector
+from ._common import batch_result, check_state, make_backend, make_result, solve_each, weight_vector
 from .base import BatchResult, ControlResult
 
 __all__ = ["FxtCbfQp", "GeneralFxtCbfQp"]
@@ -54,7 +53,9 @@ class GeneralFxtCbfQp:
         q1: linear weight on delta1, > 0 (scalar or one per goal row).
         recovery: add ``delta2_k >= recovery_rate`` while ``h_Sk > 0`` (off = faithful).
         recovery_rate: ``delta_min`` [1/s], > 0.
-        solver_options: passed to Clarabel through cvxpy.
+        solver_options: passed to Clarabel (cvxpy and clarabel-batch backends).
+        backend: "cvxpy" (reference), "exact" or "clarabel-batch" (see
+            :mod:`acc_sumo.qp`); all solve the same QP.
     """
 
     def __init__(
@@ -73,6 +74,7 @@ class GeneralFxtCbfQp:
         recovery_rate: float = 0.5,
         solver_options: dict[str, Any] | None = None,
         name: str = "fxt_cbf",
+        backend: str = "cvxpy",
     ) -> None:
         if not isinstance(recovery, bool):
             raise ConfigError(f"recovery must be True or False, got {recovery!r}")
@@ -97,7 +99,8 @@ class GeneralFxtCbfQp:
         A_u = np.asarray(model.A_u, dtype=float)
         G_fixed = np.hstack([A_u * s[None, :], np.zeros((A_u.shape[0], self.n_z - m))])
         n_rows = self.n_goal + 2 * self.n_safe
-        self.qp = CvxpyClarabelQP(H, n_rows, G_fixed, model.b_u, solver_options)
+        self.backend = backend
+        self.qp = make_backend(backend, H, n_rows, G_fixed, model.b_u, solver_options)
         self.fixed_names = tuple(
             _input_row_name(A_u[i]) if m == 1 else f"input[{i}]" for i in range(A_u.shape[0])
         )
@@ -115,32 +118,44 @@ class GeneralFxtCbfQp:
         self, x: np.ndarray, **w: Any
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The parametric rows ``G z <= h`` at ``x``, and the goal and safety values."""
+        G, h, hG, hS = self.rows_batch(np.asarray(x, dtype=float)[None, :], **w)
+        return G[0], h[0], hG[0], hS[0]
+
+    def rows_batch(
+        self, X: np.ndarray, **w: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Rows for N states at once: ``G`` (N, r, n_z), ``h`` (N, r), ``h_G``, ``h_S``.
+
+        Row order: goal rows (C2 stab const), safety rows (C3 safe const), recovery rows
+        (``-delta2_k <= -delta_min`` where active, else the inactive ``0 <= 1``).
+        Models with ``supports_batch`` (the ACC model) are evaluated on the stacked
+        states; others one state at a time.
+        """
+        X = np.asarray(X, dtype=float)
+        N = X.shape[0]
         m, nG, nS = self.n_inputs, self.n_goal, self.n_safe
         s = np.asarray(self.model.input_scale, dtype=float)
-        G = np.zeros((nG + 2 * nS, self.n_z))
-        h = np.zeros(nG + 2 * nS)
-        hG = np.zeros(nG)
-        hS = np.zeros(nS)
+        G = np.zeros((N, nG + 2 * nS, self.n_z))
+        h = np.zeros((N, nG + 2 * nS))
+        hG = np.zeros((N, nG))
+        hS = np.zeros((N, nS))
         for j, goal in enumerate(self.goals):
-            val, Lf, Lg = lie(goal, self.model, x, **w)
-            hG[j] = val
-            pos = max(0.0, float(val))
-            G[j, :m] = np.asarray(Lg) * s
-            G[j, m + j] = -val
-            h[j] = -Lf - self.a1 * pos**self.g1 - self.a2 * pos**self.g2
+            val, Lf, Lg = _lie_stack(goal, self.model, X, w)
+            hG[:, j] = val
+            pos = np.maximum(0.0, val)
+            G[:, j, :m] = Lg * s
+            G[:, j, m + j] = -val
+            h[:, j] = -Lf - self.a1 * pos**self.g1 - self.a2 * pos**self.g2
         for k, bar in enumerate(self.safeties):
-            val, Lf, Lg = lie(bar, self.model, x, **w)
-            hS[k] = val
-            r = nG + k
-            G[r, :m] = np.asarray(Lg) * s
-            G[r, m + nG + k] = val
-            h[r] = -Lf
-            rr = nG + nS + k
-            if self.recovery and val > 0:
-                G[rr, m + nG + k] = -1.0
-                h[rr] = -self.recovery_rate
-            else:  # inactive: 0 <= 1
-                h[rr] = 1.0
+            val, Lf, Lg = _lie_stack(bar, self.model, X, w)
+            hS[:, k] = val
+            r, rr = nG + k, nG + nS + k
+            G[:, r, :m] = Lg * s
+            G[:, r, m + nG + k] = val
+            h[:, r] = -Lf
+            on = (val > 0) if self.recovery else np.zeros(N, dtype=bool)
+            G[:, rr, m + nG + k] = np.where(on, -1.0, 0.0)
+            h[:, rr] = np.where(on, -self.recovery_rate, 1.0)
         return G, h, hG, hS
 
     def solve(self, x: Any, **w: Any) -> ControlResult:
@@ -162,8 +177,43 @@ class GeneralFxtCbfQp:
         )
 
     def solve_batch(self, X: Any, **w: Any) -> BatchResult:
-        """One :meth:`solve` per row of ``X`` (N, n); ``w`` entries may be arrays (N,)."""
-        return solve_each(self, X, self.model.n_states, **w)
+        """Solve for every row of ``X`` (N, n); ``w`` entries may be arrays (N,).
+
+        With a vectorising backend (exact, clarabel-batch) this is one backend call;
+        with cvxpy it is one :meth:`solve` per row.
+        """
+        if not hasattr(self.qp, "solve_batch"):
+            return solve_each(self, X, self.model.n_states, **w)
+        from ..errors import check_finite_array
+
+        X = check_finite_array("X", X, (-1, self.model.n_states))
+        G, h, _, _ = self.rows_batch(X, **w)
+        sol = self.qp.solve_batch(G, h, self._q)
+        return batch_result(sol, self.model, X, self.n_inputs, self.n_goal, self.n_safe)
+
+
+def _lie_stack(
+    fn: ScalarFunction, model: ControlAffineModel, X: np.ndarray, w: dict[str, Any]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``lie`` on stacked states: values (N,), L_f (N,), L_g (N, m)."""
+    if getattr(model, "supports_batch", False):
+        val, Lf, Lg = lie(fn, model, X, **w)
+        return (
+            np.asarray(val, float).reshape(-1),
+            np.asarray(Lf, float).reshape(-1),
+            np.asarray(Lg, float).reshape(X.shape[0], -1),
+        )
+    out = [lie(fn, model, x, **{k: _pick(v, i) for k, v in w.items()}) for i, x in enumerate(X)]
+    return (
+        np.array([float(o.h) for o in out]),
+        np.array([float(o.Lf) for o in out]),
+        np.array([np.asarray(o.Lg, float).ravel() for o in out]),
+    )
+
+
+def _pick(v: Any, i: int) -> Any:
+    arr = np.asarray(v)
+    return arr[i] if arr.ndim >= 1 else v
 
 
 def _input_row_name(row: np.ndarray) -> str:
@@ -174,7 +224,8 @@ class FxtCbfQp(GeneralFxtCbfQp):
     """The paper's QP for the ACC: speed goal ``(v_f - v_d)^2`` and one safety row.
 
     ``barrier`` in {"headway" (the paper's, default), "optimal", "conservative", "rss"};
-    defaults reproduce the paper (faithful: free ``delta2``, no recovery). Weights are in
+    defaults reproduce the paper (faithful: free ``delta2``, no recovery). ``backend``
+    chooses the QP solver ("cvxpy" reference, "exact", "clarabel-batch"). Weights are in
     the paper's units: ``w_u`` multiplies ``u^2`` with ``u`` in newtons (default
     ``2/M^2``, i.e. ``(u/M)^2`` in the cost). ``solve(x, a_L=0.0)`` with
     ``x = [v_f, v_l, D]`` and the lead acceleration ``a_L`` [m/s^2].
@@ -193,6 +244,7 @@ class FxtCbfQp(GeneralFxtCbfQp):
         recovery: bool = False,
         recovery_rate: float = 0.5,
         solver_options: dict[str, Any] | None = None,
+        backend: str = "cvxpy",
     ) -> None:
         self.params = params if params is not None else AccParams()
         if not isinstance(self.params, AccParams):
@@ -215,4 +267,5 @@ class FxtCbfQp(GeneralFxtCbfQp):
             recovery_rate=recovery_rate,
             solver_options=solver_options,
             name=tag,
+            backend=backend,
         )

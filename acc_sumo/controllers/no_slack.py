@@ -22,8 +22,7 @@ from ..barriers import SpeedGoal, acc_barrier, lie
 from ..errors import ConfigError, check_positive
 from ..fxts import fixed_time_gains
 from ..models import AccModel, AccParams
-from ..qp.cvxpy_clarabel import CvxpyClarabelQP
-from ._common import check_state, make_result, solve_each
+from ._common import batch_result, check_state, make_backend, make_result
 from .base import BatchResult, ControlResult
 
 __all__ = ["NoSlackFxtQp"]
@@ -39,6 +38,7 @@ class NoSlackFxtQp:
         w_u: input weight [1/N^2], > 0 (default ``2/M^2``; the minimiser does not depend
             on it, there being one variable).
         barrier: safety function name (default the paper's "headway").
+        backend: "cvxpy" (reference), "exact" or "clarabel-batch".
     """
 
     def __init__(
@@ -50,6 +50,7 @@ class NoSlackFxtQp:
         w_u: float | None = None,
         barrier: str = "headway",
         solver_options: dict[str, Any] | None = None,
+        backend: str = "cvxpy",
     ) -> None:
         self.params = params if params is not None else AccParams()
         if not isinstance(self.params, AccParams):
@@ -64,7 +65,9 @@ class NoSlackFxtQp:
         self.safety = acc_barrier(barrier, self.params)
         self.name = f"no_slack[{barrier}]"
         self.n_goal, self.n_safe, self.n_inputs = 0, 0, 1
-        self.qp = CvxpyClarabelQP(
+        self.backend = backend
+        self.qp = make_backend(
+            backend,
             np.array([self.w_u * M * M]),
             2,
             np.array([[M], [-M]]),
@@ -75,23 +78,42 @@ class NoSlackFxtQp:
         self.row_names = ("goal:speed", f"safe:{barrier}")
 
     def is_dpp(self) -> bool:
-        return self.qp.is_dpp()
+        return bool(self.qp.is_dpp()) if hasattr(self.qp, "is_dpp") else False
+
+    def rows_batch(
+        self, X: np.ndarray, a_L: Any = 0.0
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``G`` (N, 2, 1), ``h`` (N, 2), ``h_G`` and ``h_S`` for N states."""
+        X = np.asarray(X, dtype=float)
+        N, M = X.shape[0], self.params.M
+        V, LfV, LgV = lie(self.goal, self.model, X, a_L=a_L)
+        hS, Lfh, Lgh = lie(self.safety, self.model, X, a_L=a_L)
+        pos = np.maximum(0.0, V)
+        G = np.zeros((N, 2, 1))
+        G[:, 0, 0] = np.asarray(LgV)[:, 0] * M
+        G[:, 1, 0] = np.asarray(Lgh)[:, 0] * M
+        h = np.stack(
+            [-LfV - self.a1 * pos**self.g1 - self.a2 * pos**self.g2, -Lfh - self.rho * hS],
+            axis=-1,
+        )
+        return G, h, np.asarray(V), np.asarray(hS)
 
     def solve(self, x: Any, a_L: float = 0.0) -> ControlResult:
         x = check_state(x, 3)
-        M = self.params.M
-        V, LfV, LgV = lie(self.goal, self.model, x, a_L=a_L)
-        hS, Lfh, Lgh = lie(self.safety, self.model, x, a_L=a_L)
-        pos = max(0.0, float(V))
-        G = np.array([[float(LgV[0]) * M], [float(Lgh[0]) * M]])
-        h = np.array(
-            [
-                -LfV - self.a1 * pos**self.g1 - self.a2 * pos**self.g2,
-                -Lfh - self.rho * hS,
-            ]
+        G, h, V, hS = self.rows_batch(x[None, :], a_L=a_L)
+        sol = self.qp.solve(G[0], h[0], np.zeros(1))
+        return make_result(
+            sol, self.model, x, 1, 0, 0, self.row_names, self.fixed_names, V[0], hS[0]
         )
-        sol = self.qp.solve(G, h, np.zeros(1))
-        return make_result(sol, self.model, x, 1, 0, 0, self.row_names, self.fixed_names, V, hS)
 
     def solve_batch(self, X: Any, a_L: Any = 0.0) -> BatchResult:
-        return solve_each(self, X, 3, a_L=a_L)
+        """All rows of ``X`` (N, 3); one backend call unless the backend is cvxpy."""
+        from ..errors import check_finite_array
+
+        X = check_finite_array("X", X, (-1, 3))
+        if not hasattr(self.qp, "solve_batch"):
+            from ._common import solve_each
+
+            return solve_each(self, X, 3, a_L=a_L)
+        G, h, _, _ = self.rows_batch(X, a_L=a_L)
+        return batch_result(self.qp.solve_batch(G, h, np.zeros(1)), self.model, X, 1, 0, 0)
