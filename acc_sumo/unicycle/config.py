@@ -1,0 +1,300 @@
+"""TOML configuration of the unicycle case study: parsing and validation.
+
+Every bad entry raises :class:`~acc_sumo.errors.ConfigError` naming the key
+(``scenario.u_max``, ``agents[1].start``, ...). Two kinds of file:
+
+- ``kind = "two_robot"``: :class:`TwoRobotConfig` (the paper's two-agent run);
+- ``kind = "two_robot_domain"``: :class:`DomainConfig` (the domain-of-attraction study).
+
+Shared scenario keys (defaults are the paper's values where it prints them):
+``u_max`` (2), ``omega_max`` (5), ``T`` (2, the user-defined time ``T_ud`` of every goal
+row), ``mu`` (5), ``d_m`` (0.1), ``eps`` (0.1 rad, the heading tolerance of ``V_theta``
+and ``h_theta``), ``dt`` (sampling period of the zero-order hold), ``horizon``,
+``angle_form`` ("cosine" | "wrapped"), ``goals``, ``safeties``; weights ``w_u``, ``w1``,
+``w2``, ``q1`` of the QP (the paper does not print them; default 1).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..errors import ConfigError, check_choice, check_finite_array, check_positive, check_range
+from .functions import ANGLE_FORMS, GOAL_NAMES, SAFETY_NAMES
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+__all__ = [
+    "COUPLINGS",
+    "HEADINGS",
+    "ROUTE_SETS",
+    "AgentSpec",
+    "DomainConfig",
+    "QpSettings",
+    "TwoRobotConfig",
+    "load_toml",
+    "parse_domain",
+    "parse_two_robot",
+]
+
+#: how the two agents' QPs are coupled
+COUPLINGS = ("decentralised", "centralised")
+#: how the domain study sets theta(0): uniform in [-pi, pi) or the bearing to the goal centre
+HEADINGS = ("uniform", "towards_goal")
+#: names of the auxiliary sets a route may visit
+ROUTE_SETS = ("S1", "S2", "S3")
+_QP_KEYS = ("u_max", "omega_max", "T", "mu", "eps", "angle_form", "goals", "safeties")
+
+
+@dataclass(frozen=True)
+class QpSettings:
+    """What the QP of one agent needs (validated)."""
+
+    u_max: float = 2.0
+    omega_max: float = 5.0
+    T: float = 2.0
+    mu: float = 5.0
+    eps: float = 0.1
+    angle_form: str = "cosine"
+    goals: tuple[str, ...] = ("V1", "V_theta")
+    safeties: tuple[str, ...] = ("h_ij", "h1", "h2", "h_theta")
+    w_u: tuple[float, ...] = (1.0, 1.0)
+    w1: float | tuple[float, ...] = 1.0
+    w2: float | tuple[float, ...] = 1.0
+    q1: float | tuple[float, ...] = 1.0
+
+
+@dataclass(frozen=True)
+class AgentSpec:
+    """One agent: start ``[x, y, theta]``, the sets visited in turn, its goal square."""
+
+    name: str
+    start: tuple[float, float, float]
+    route: tuple[str, ...]
+    goal_square: str
+
+
+@dataclass(frozen=True)
+class TwoRobotConfig:
+    """The two-agent run (``kind = "two_robot"``)."""
+
+    name: str = "two_robot"
+    qp: QpSettings = field(default_factory=QpSettings)
+    d_m: float = 0.1
+    dt: float = 0.01
+    horizon: float = 4.0
+    coupling: str = "decentralised"
+    agents: tuple[AgentSpec, ...] = ()
+    random_runs: int = 0
+    random_seed: int = 0
+
+
+@dataclass(frozen=True)
+class DomainConfig:
+    """The domain-of-attraction study (``kind = "two_robot_domain"``)."""
+
+    name: str = "two_robot_domain"
+    qp: QpSettings = field(default_factory=lambda: QpSettings(safeties=("h1", "h_theta", "box")))
+    u_max_grid: tuple[float, ...] = (0.02, 0.04, 0.06, 0.08, 0.1)
+    T_grid: tuple[float, ...] = (2.0, 4.0, 6.0, 8.0, 10.0)
+    n_starts: int = 200
+    seed: int = 0
+    dt: float = 0.02
+    goal: str = "S3"
+    workers: int = 1
+    sample_radius: float | None = None
+    initial_heading: tuple[str, ...] = ("uniform",)
+
+
+def load_toml(path: Path | str) -> dict[str, Any]:
+    """Read a TOML file (ConfigError if missing or not valid TOML)."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"experiment file {str(p)!r} does not exist")
+    try:
+        return tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{p.name} is not valid TOML: {err}") from err
+
+
+def _table(where: str, value: Any) -> Mapping[str, Any]:
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{where} must be a table, got {value!r}")
+    return value
+
+
+def _keys(where: str, table: Mapping[str, Any], allowed: Sequence[str]) -> None:
+    for key in table:
+        check_choice(f"key in {where}", key, allowed)
+
+
+def _weights(where: str, value: Any, n: int | None) -> float | tuple[float, ...]:
+    if isinstance(value, list | tuple):
+        if n is not None and len(value) != n:
+            raise ConfigError(f"{where} must be one number or {n} of them, got {value!r}")
+        return tuple(check_positive(f"{where}[{i}]", v) for i, v in enumerate(value))
+    return check_positive(where, value)
+
+
+def _names(where: str, value: Any, allowed: tuple[str, ...]) -> tuple[str, ...]:
+    if not isinstance(value, list) or not value:
+        raise ConfigError(f"{where} must be a non-empty list of names from {list(allowed)}")
+    return tuple(check_choice(where, v, allowed) for v in value)
+
+
+def _grid(where: str, value: Any, lo: float, hi: float) -> tuple[float, ...]:
+    if not isinstance(value, list) or not value:
+        raise ConfigError(f"{where} must be a non-empty list of numbers in [{lo}, {hi}]")
+    out = tuple(check_range(f"{where}[{i}]", v, lo, hi) for i, v in enumerate(value))
+    if list(out) != sorted(set(out)):
+        raise ConfigError(f"{where} must be strictly increasing, got {list(out)}")
+    return out
+
+
+def _qp(sc: Mapping[str, Any], wt: Mapping[str, Any], base: QpSettings) -> QpSettings:
+    goals = _names("scenario.goals", sc["goals"], GOAL_NAMES) if "goals" in sc else base.goals
+    if "V1" not in goals:
+        raise ConfigError(f"scenario.goals must contain 'V1' (the position goal), got {goals}")
+    goals = tuple(g for g in GOAL_NAMES if g in goals)  # V1 first
+    safe = (
+        _names("scenario.safeties", sc["safeties"], SAFETY_NAMES)
+        if "safeties" in sc
+        else base.safeties
+    )
+    _keys("weights", wt, ("w_u", "w1", "w2", "q1"))
+    w_u = _weights("weights.w_u", wt.get("w_u", 1.0), 2)
+    return QpSettings(
+        u_max=check_positive("scenario.u_max", sc.get("u_max", base.u_max)),
+        omega_max=check_positive("scenario.omega_max", sc.get("omega_max", base.omega_max)),
+        T=check_positive("scenario.T", sc.get("T", base.T)),
+        mu=check_range("scenario.mu", sc.get("mu", base.mu), 1.0, math.inf, low_open=True),
+        eps=check_range(
+            "scenario.eps", sc.get("eps", base.eps), 0.0, math.pi, low_open=True, high_open=True
+        ),
+        angle_form=check_choice(
+            "scenario.angle_form", sc.get("angle_form", base.angle_form), ANGLE_FORMS
+        ),
+        goals=goals,
+        safeties=safe,
+        w_u=w_u if isinstance(w_u, tuple) else (w_u, w_u),
+        w1=_weights("weights.w1", wt.get("w1", 1.0), len(goals)),
+        w2=_weights("weights.w2", wt.get("w2", 1.0), None),
+        q1=_weights("weights.q1", wt.get("q1", 1.0), len(goals)),
+    )
+
+
+def _int(where: str, val: Any, lo: int, hi: int = 100_000) -> int:
+    if not isinstance(val, int) or isinstance(val, bool) or val < lo or val > hi:
+        raise ConfigError(f"{where} must be an integer in [{lo}, {hi}], got {val!r}")
+    return val
+
+
+def _dt(where: str, value: Any) -> float:
+    return check_range(where, value, 0.0, 0.1, low_open=True)
+
+
+def _agent(i: int, raw: Any) -> AgentSpec:
+    where = f"agents[{i}]"
+    a = _table(where, raw)
+    _keys(where, a, ("name", "start", "route", "goal_square"))
+    for key in ("start", "route"):
+        if key not in a:
+            raise ConfigError(f"{where}.{key} is required")
+    start = check_finite_array(f"{where}.start", a["start"], (3,))
+    route = _names(f"{where}.route", a["route"], ROUTE_SETS)
+    square = check_choice(f"{where}.goal_square", a.get("goal_square", "C2"), ("C1", "C2"))
+    name = a.get("name", f"agent{i + 1}")
+    if not isinstance(name, str) or not name:
+        raise ConfigError(f"{where}.name must be a non-empty string, got {name!r}")
+    return AgentSpec(name, (float(start[0]), float(start[1]), float(start[2])), route, square)
+
+
+def parse_two_robot(data: Mapping[str, Any]) -> TwoRobotConfig:
+    """Validate the dict of a ``kind = "two_robot"`` TOML."""
+    _keys(
+        "two_robot file", data, ("kind", "name", "scenario", "weights", "agents", "random_starts")
+    )
+    if data.get("kind", "two_robot") != "two_robot":
+        raise ConfigError(f"kind must be 'two_robot' here, got {data.get('kind')!r}")
+    sc = _table("scenario", data.get("scenario", {}))
+    _keys("scenario", sc, (*_QP_KEYS, "d_m", "dt", "horizon", "coupling"))
+    qp = _qp(sc, _table("weights", data.get("weights", {})), QpSettings())
+    agents_raw = data.get("agents")
+    if not isinstance(agents_raw, list) or len(agents_raw) != 2:
+        raise ConfigError(
+            f"agents must be a list of exactly 2 [[agents]] tables, got {agents_raw!r}"
+        )
+    dt = _dt("scenario.dt", sc.get("dt", 0.01))
+    horizon = check_range("scenario.horizon", sc.get("horizon", 4.0), dt, 600.0)
+    rs = _table("random_starts", data.get("random_starts", {}))
+    _keys("random_starts", rs, ("runs", "seed"))
+    runs, seed = rs.get("runs", 0), rs.get("seed", 0)
+    for key, val in (("runs", runs), ("seed", seed)):
+        _int(f"random_starts.{key}", val, 0)
+    return TwoRobotConfig(
+        name=str(data.get("name", "two_robot")),
+        qp=qp,
+        d_m=check_positive("scenario.d_m", sc.get("d_m", 0.1)),
+        dt=dt,
+        horizon=horizon,
+        coupling=check_choice("scenario.coupling", sc.get("coupling", "decentralised"), COUPLINGS),
+        agents=tuple(_agent(i, a) for i, a in enumerate(agents_raw)),
+        random_runs=runs,
+        random_seed=seed,
+    )
+
+
+def parse_domain(data: Mapping[str, Any]) -> DomainConfig:
+    """Validate the dict of a ``kind = "two_robot_domain"`` TOML."""
+    _keys("two_robot_domain file", data, ("kind", "name", "scenario", "weights", "study"))
+    if data.get("kind", "two_robot_domain") != "two_robot_domain":
+        raise ConfigError(f"kind must be 'two_robot_domain' here, got {data.get('kind')!r}")
+    sc = _table("scenario", data.get("scenario", {}))
+    _keys("scenario", sc, (*_QP_KEYS, "dt", "goal"))
+    for key in ("u_max", "T"):
+        if key in sc:
+            raise ConfigError(f"scenario.{key} is swept here: give study.{key}_grid instead")
+    base = DomainConfig()
+    qp = _qp(sc, _table("weights", data.get("weights", {})), base.qp)
+    if "h_ij" in qp.safeties:
+        raise ConfigError("scenario.safeties: 'h_ij' needs two agents; the study has one")
+    st = _table("study", data.get("study", {}))
+    _keys(
+        "study",
+        st,
+        ("u_max_grid", "T_grid", "n_starts", "seed", "workers", "sample_radius", "initial_heading"),
+    )
+    head = st.get("initial_heading", ["uniform"])
+    heading = _names("study.initial_heading", [head] if isinstance(head, str) else head, HEADINGS)
+    if len(set(heading)) != len(heading):
+        raise ConfigError(f"study.initial_heading has repeated names: {list(heading)}")
+    radius = st.get("sample_radius")
+    if radius is not None:
+        radius = check_range("study.sample_radius", radius, 0.5, 10.0, low_open=True)
+    n_starts = st.get("n_starts", base.n_starts)
+    seed = st.get("seed", base.seed)
+    workers = st.get("workers", base.workers)
+    for key, val, lo in (("n_starts", n_starts, 1), ("seed", seed, 0), ("workers", workers, 1)):
+        _int(f"study.{key}", val, lo)
+    return DomainConfig(
+        name=str(data.get("name", "two_robot_domain")),
+        qp=qp,
+        u_max_grid=_grid(
+            "study.u_max_grid", st.get("u_max_grid", list(base.u_max_grid)), 1e-6, 100.0
+        ),
+        T_grid=_grid("study.T_grid", st.get("T_grid", list(base.T_grid)), 1e-3, 1000.0),
+        n_starts=n_starts,
+        seed=seed,
+        dt=_dt("scenario.dt", sc.get("dt", base.dt)),
+        goal=check_choice("scenario.goal", sc.get("goal", base.goal), ROUTE_SETS),
+        workers=workers,
+        sample_radius=radius,
+        initial_heading=heading,
+    )

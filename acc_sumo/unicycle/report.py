@@ -1,0 +1,488 @@
+"""Figures, ``report.md`` and a self-contained ``report.html`` for the unicycle case study.
+
+A report is a list of blocks (heading, paragraph, list, table, figure) rendered twice:
+to Markdown (figures linked as files beside it) and to HTML (figures embedded as base64
+PNGs, so the file stands alone). matplotlib is switched to the headless ``Agg`` backend
+inside the plotting functions, never at import time.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import math
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from .domain import DomainResult
+from .model import SCENE
+from .planner import TwoRobotResult
+
+__all__ = ["render_html", "render_markdown", "write_domain_outputs", "write_two_robot_outputs"]
+
+Block = tuple[str, Any]
+
+
+def _plt() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _fmt(v: Any) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    if isinstance(v, bool | np.bool_):
+        return "yes" if v else "no"
+    if isinstance(v, float | np.floating):
+        return f"{v:.4g}"
+    if isinstance(v, list | tuple):
+        return ", ".join(_fmt(x) for x in v)
+    return str(v)
+
+
+def render_markdown(blocks: list[Block]) -> str:
+    out: list[str] = []
+    for kind, body in blocks:
+        if kind in ("h1", "h2"):
+            out.append(("# " if kind == "h1" else "## ") + body)
+        elif kind == "p":
+            out.append(body)
+        elif kind == "ul":
+            out.append("\n".join(f"- {item}" for item in body))
+        elif kind == "table":
+            df: pd.DataFrame = body
+            out.append("| " + " | ".join(map(str, df.columns)) + " |")
+            out.append("|" + "---|" * len(df.columns))
+            out += ["| " + " | ".join(_fmt(v) for v in row) + " |" for row in df.itertuples(False)]
+        elif kind == "fig":
+            name, caption = body
+            out.append(f"![{caption}]({name})\n\n*{caption}*")
+        out.append("")
+    return "\n".join(out)
+
+
+def _inline(text: str) -> str:
+    """Escape, then render ``code`` spans."""
+    parts = html.escape(text).split("`")
+    return "".join(f"<code>{p}</code>" if i % 2 else p for i, p in enumerate(parts))
+
+
+def render_html(blocks: list[Block], title: str, folder: Path) -> str:
+    body: list[str] = []
+    for kind, b in blocks:
+        if kind in ("h1", "h2"):
+            body.append(f"<{kind}>{_inline(b)}</{kind}>")
+        elif kind == "p":
+            body.append(f"<p>{_inline(b)}</p>")
+        elif kind == "ul":
+            body.append("<ul>" + "".join(f"<li>{_inline(i)}</li>" for i in b) + "</ul>")
+        elif kind == "table":
+            df: pd.DataFrame = b
+            head = "".join(f"<th>{html.escape(str(c))}</th>" for c in df.columns)
+            rows = "".join(
+                "<tr>" + "".join(f"<td>{html.escape(_fmt(v))}</td>" for v in r) + "</tr>"
+                for r in df.itertuples(False)
+            )
+            body.append(f"<table><tr>{head}</tr>{rows}</table>")
+        elif kind == "fig":
+            name, caption = b
+            data = base64.b64encode((folder / name).read_bytes()).decode("ascii")
+            body.append(
+                f'<figure><img alt="{html.escape(caption)}" src="data:image/png;base64,{data}">'
+                f"<figcaption>{_inline(caption)}</figcaption></figure>"
+            )
+    style = (
+        "body{font-family:sans-serif;max-width:60em;margin:2em auto;line-height:1.45}"
+        "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;"
+        "padding:.25em .6em;text-align:right}img{max-width:100%}code{background:#f3f3f3}"
+    )
+    return (
+        f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
+        f"</title><style>{style}</style></head><body>{''.join(body)}</body></html>\n"
+    )
+
+
+def _write_reports(blocks: list[Block], title: str, out: Path) -> None:
+    (out / "report.md").write_text(render_markdown(blocks), encoding="utf-8")
+    (out / "report.html").write_text(render_html(blocks, title, out), encoding="utf-8")
+
+
+# ----------------------------------------------------------------------- two agents
+def _scene_axes(ax: Any) -> None:
+    from matplotlib.patches import Circle, Ellipse, Rectangle
+
+    b = SCENE.box
+    ax.add_patch(Rectangle((-b, -b), 2 * b, 2 * b, fill=False, ec="tab:blue", lw=1.5))
+    ax.add_patch(Circle((0, 0), SCENE.obstacle_radius, fill=False, ec="red", ls=":", lw=1.5))
+    for name, c in (("C1", SCENE.c1), ("C2", SCENE.c2)):
+        h = SCENE.half_side
+        ax.add_patch(Rectangle((c[0] - h, c[1] - h), 2 * h, 2 * h, fill=False, ec="k", lw=0.8))
+        ax.annotate(name, (c[0] - h + 0.03, c[1] + h - 0.12), fontsize=8)
+    colours = {"S1": "tab:orange", "S2": "tab:blue", "S3": "grey"}
+    for name, e in SCENE.aux.items():
+        ax.add_patch(
+            Ellipse(
+                e.centre,
+                2 * e.a,
+                2 * e.b,
+                fill=False,
+                ec=colours[name],
+                lw=1.2,
+                label=f"$\\bar S_{name[1]}$",
+            )
+        )
+    P = SCENE.corridor_P
+    ax.add_patch(
+        Ellipse(
+            SCENE.corridor_centre,
+            2 / math.sqrt(P[0]),
+            2 / math.sqrt(P[1]),
+            fill=False,
+            ec="tab:green",
+            ls="--",
+            lw=0.8,
+            label="$h_2 = 0$",
+        )
+    )
+    ax.set_xlim(-b - 0.1, b + 0.1)
+    ax.set_ylim(-b - 0.1, b + 0.1)
+    ax.set_aspect("equal")
+
+
+def _two_robot_figures(res: TwoRobotResult, out: Path) -> list[tuple[str, str]]:
+    plt = _plt()
+    tr, s = res.trace, res.summary
+    T, figs = s["T"], []
+    fig, ax = plt.subplots(figsize=(6, 6))
+    _scene_axes(ax)
+    for j, c in ((1, "tab:purple"), (2, "tab:brown")):
+        ax.plot(tr[f"x_{j}"], tr[f"y_{j}"], color=c, lw=1.5, label=s["agents"][j - 1]["name"])
+        ax.plot(tr[f"x_{j}"].iloc[0], tr[f"y_{j}"].iloc[0], "o", color=c)
+        ax.plot(tr[f"x_{j}"].iloc[-1], tr[f"y_{j}"].iloc[-1], "s", color=c)
+    ax.legend(loc="lower center", fontsize=8, ncol=3)
+    ax.set_title("closed-loop paths (o start, s end)")
+    fig.savefig(out / "scene.png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    figs.append(("scene.png", "Scene and closed-loop paths (paper figures scene:2 and ex3 traj)"))
+
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    for j in (1, 2):
+        ax.plot(tr["t"], tr[f"h_M_{j}"], label=f"$h_M$ agent {j}")
+    ax.axhline(0, color="k", lw=0.8)
+    ax.axvline(T, color="grey", ls="--", lw=0.8, label="T")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("$h_M = \\max(h_{ij}, h_1, h_2, h_\\theta)$")
+    ax.legend(fontsize=8)
+    fig.savefig(out / "h_max.png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    figs.append(("h_max.png", "Pointwise maximum h_M of all barriers (paper figure max h)"))
+
+    fig, axs = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    for j in (1, 2):
+        axs[0].plot(tr["t"], tr[f"u_{j}"], label=f"$u_{j}$")
+        axs[1].plot(tr["t"], tr[f"omega_{j}"], label=f"$\\omega_{j}$")
+        t_r = s["agents"][j - 1]["t_reach_goal_s"]
+        if t_r is not None:
+            axs[0].axvline(t_r, color=f"C{j - 1}", ls=":", lw=0.8)
+    for ax, lo, hi in ((axs[0], 0.0, s["u_max"]), (axs[1], -s["omega_max"], s["omega_max"])):
+        for v in (lo, hi):
+            ax.axhline(v, color="k", ls="--", lw=0.7)
+        ax.axvline(T, color="grey", ls="--", lw=0.8)
+        ax.legend(fontsize=8)
+    axs[0].set_ylabel("u [m/s]")
+    axs[1].set_ylabel("omega [rad/s]")
+    axs[1].set_xlabel("t [s] (dotted: goal reached; grey dashed: T)")
+    fig.savefig(out / "inputs.png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    figs.append(("inputs.png", "Inputs against their bounds (paper figure two agent input bounds)"))
+
+    fig, axs = plt.subplots(1, 2, figsize=(9, 3.2))
+    axs[0].plot(tr["t"], tr["distance"])
+    axs[0].axhline(s["d_m"], color="r", ls="--", lw=0.8, label="$d_m$")
+    axs[0].set_xlabel("t [s]")
+    axs[0].set_ylabel("inter-agent distance [m]")
+    axs[0].legend(fontsize=8)
+    for j in (1, 2):
+        axs[1].plot(tr["t"], tr[f"V1_{j}"], label=f"$V_1$ of current set, agent {j}")
+    axs[1].axhline(0, color="k", lw=0.8)
+    axs[1].set_xlabel("t [s]")
+    axs[1].legend(fontsize=8)
+    fig.savefig(out / "distance.png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    figs.append(("distance.png", "Inter-agent distance and V_1 of the set each agent heads for"))
+    return figs
+
+
+def _agent_table(s: dict[str, Any]) -> pd.DataFrame:
+    rows = []
+    for ag in s["agents"]:
+        rows.append(
+            {
+                "agent": ag["name"],
+                "route": " -> ".join(ag["route"]),
+                "sets reached at [s]": ag["t_reach_phases_s"],
+                "goal reached at [s]": ag["t_reach_goal_s"],
+                "within T": ag["within_T"],
+                "miss [s]": ag["miss_s"],
+                "distance to goal set at end [m]": ag["final_distance_to_goal_set_m"],
+                "max h_M": ag["max_h_M"],
+                "u range": ag["u_range"],
+                "max abs omega": ag["omega_abs_max"],
+                "non-optimal QPs": ag["non_optimal_steps"],
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def _verdict(ag: dict[str, Any], T: float, horizon: float) -> str:
+    if ag["within_T"]:
+        return f"{ag['name']} reached its goal set at t = {ag['t_reach_goal_s']:.2f} s <= T."
+    if ag["reached_goal"]:
+        return (
+            f"{ag['name']} reached its goal set at t = {ag['t_reach_goal_s']:.2f} s, "
+            f"{ag['miss_s']:.2f} s later than T = {T:g} s."
+        )
+    return (
+        f"{ag['name']} did NOT reach its goal set within the horizon {horizon:g} s: "
+        f"{ag['final_distance_to_goal_set_m']:.3f} m from it at the end "
+        f"(sets reached at {_fmt(ag['t_reach_phases_s'])} s; at the end u = "
+        f"{ag['u_at_end']:.2g} m/s and the barrier nearest its boundary is "
+        f"{ag['closest_barrier_at_end']})."
+    )
+
+
+def write_two_robot_outputs(
+    res: TwoRobotResult,
+    out: Path,
+    *,
+    source: Path | None = None,
+    random_runs: pd.DataFrame | None = None,
+) -> dict[str, Any]:
+    """Write trace, summary, figures and reports of a two-agent run into ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    s = dict(res.summary)
+    res.trace.to_csv(out / "trace.csv", index=False)
+    res.trace.to_parquet(out / "trace.parquet", index=False)
+    if source is not None:
+        shutil.copyfile(source, out / "experiment.toml")
+    flat = pd.json_normalize(s["agents"])
+    flat.to_csv(out / "summary.csv", index=False)
+    figs = _two_robot_figures(res, out)
+    T = s["T"]
+    blocks: list[Block] = [
+        ("h1", "Two unicycles under spatiotemporal specifications"),
+        (
+            "p",
+            'Paper section "Motion planning with spatiotemporal specifications" (SPEC '
+            f"section 6). u_M = {s['u_max']:g}, omega_M = {s['omega_max']:g}, T = {T:g} s, "
+            f"mu = {s['mu']:g}, d_m = {s['d_m']:g} m, dt = {s['dt']:g} s (exact ZOH steps), "
+            f"horizon {s['horizon']:g} s, coupling `{s['coupling']}`, goal rows "
+            f"{s['goals']}, safety rows {s['safeties']}, angle form `{s['angle_form']}`.",
+        ),
+        ("h2", "Result"),
+        (
+            "ul",
+            [
+                f"h_M < 0 at every step: {_fmt(s['h_M_negative_every_step'])} "
+                f"(max h_M = {s['max_h_M']:.4g}).",
+                f"Inter-agent distance >= d_m: {_fmt(s['distance_ok'])} "
+                f"(min {s['min_distance_m']:.4f} m, d_m = {s['d_m']:g} m).",
+                f"Inputs inside their bounds: {_fmt(s['inputs_in_bounds'])}.",
+                f"Inside ||z||_inf <= 2: {_fmt(s['in_box_every_step'])}; outside ||z||_2 <= 1.5: "
+                f"{_fmt(s['outside_obstacle_every_step'])}.",
+                *[_verdict(ag, T, s["horizon"]) for ag in s["agents"]],
+                "Paper's claim (both agents in their goal sets before t = T = 2 s): "
+                + ("reproduced." if s["all_reached_within_T"] else "NOT reproduced here."),
+            ],
+        ),
+        ("table", _agent_table(s)),
+    ]
+    if random_runs is not None and len(random_runs):
+        random_runs.to_csv(out / "random_starts.csv", index=False)
+        n = len(random_runs)
+        w = [int(random_runs[f"within_T_{j}"].sum()) for j in (1, 2)]
+        r = [int(random_runs[f"t_reach_goal_{j}"].notna().sum()) for j in (1, 2)]
+        s["random_starts"] = {
+            "runs": n,
+            "within_T": w,
+            "reached_in_horizon": r,
+            "max_h_M": float(random_runs["max_h_M"].max()),
+            "min_distance_m": float(random_runs["min_distance_m"].min()),
+        }
+        blocks += [
+            ("h2", "Seeded random starts (same settings)"),
+            (
+                "p",
+                f"{n} start pairs drawn uniformly in C1 / C2 with uniform headings, kept when "
+                f"every barrier is strictly negative. Goal within T: agent 1 {w[0]}/{n}, "
+                f"agent 2 {w[1]}/{n}; within the horizon: {r[0]}/{n}, {r[1]}/{n}. "
+                f"Max h_M over all runs {s['random_starts']['max_h_M']:.4g}, min distance "
+                f"{s['random_starts']['min_distance_m']:.4f} m.",
+            ),
+            ("table", random_runs),
+        ]
+    blocks += [("h2", "Figures")] + [("fig", f) for f in figs]
+    blocks += [("h2", "Deviations and choices (not printed in the paper)"), ("ul", NOTES)]
+    _write_reports(blocks, "two_robot", out)
+    (out / "summary.json").write_text(json.dumps(s, indent=2, default=str), encoding="utf-8")
+    return s
+
+
+NOTES = [
+    "h_theta and V_theta use 2(1 - cos e) for e^2 (and 2(1 - cos 0.1) for 0.1^2): same zero "
+    "sets as the printed forms with the angle wrapped, but smooth and without jumps at +-pi.",
+    "The goal row for the ellipse S2 is its level function x^2/1.2^2 + (y - 1.5)^2/0.5^2 - 1; "
+    "V_theta aims at the centre of the current set. An agent switches to the next set at the "
+    "first sample where V_1 <= 0.",
+    "h_2 uses P = diag(1/1.5^2, 1/0.5^2) as printed: that ellipse is wider than S2 "
+    "(semi-axis 1.5, not 1.2) and passes through the centres of C1 and C2, so the starts "
+    "must lie inside it (h_2 < 0).",
+    "The paper does not say how the two QPs are coupled: `decentralised` solves one QP per "
+    "agent with the other's position as frozen data; `centralised` one QP for both.",
+    "QP weights (w_u, w1, w2, q1 = 1), dt and the starts are not printed in the paper.",
+]
+
+
+# ----------------------------------------------------------------------- domain study
+def _domain_figure(res: DomainResult, out: Path) -> str:
+    plt = _plt()
+    modes = list(res.config.initial_heading)
+    fig, axs = plt.subplots(len(modes), 2, figsize=(10, 4 * len(modes)), squeeze=False)
+    for row, mode in enumerate(modes):
+        tab = res.table[res.table["initial_heading"] == mode]
+        ax0, ax1 = axs[row]
+        for k, (u, grp) in enumerate(tab.groupby("u_max")):
+            g = grp.sort_values("T")
+            ax0.plot(g["T"], g["c"], "o-", color=f"C{k}", label=f"u_M = {u:g}")
+            ax0.plot(g["T"], g["c_fail"], "x", color=f"C{k}", ms=5)
+        for k, (T, grp) in enumerate(tab.groupby("T")):
+            g = grp.sort_values("u_max")
+            ax1.plot(g["u_max"], g["c"], "o:", color=f"C{k}", label=f"T = {T:g} s")
+        ax0.set_xlabel("T [s]")
+        ax0.set_ylabel("c  ({V_1 <= c} reached within T)")
+        ax0.set_title(f"theta(0) {mode}: c vs T per u_M (x: smallest failing V_1)", fontsize=9)
+        ax1.set_xlabel("u_M [m/s]")
+        ax1.set_title(f"theta(0) {mode}: c vs u_M per T", fontsize=9)
+        for ax in (ax0, ax1):
+            ax.legend(fontsize=7)
+            ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / "domain_c_vs_T.png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return "domain_c_vs_T.png"
+
+
+def _mono_verdict(m: dict[str, Any], what: str) -> str:
+    return (
+        f"c non-decreasing in {what}: {m['non_decreasing']}/{m['pairs']} adjacent pairs "
+        f"(strictly increasing {m['strictly_increasing']}/{m['pairs']}); "
+        + ("holds on the whole grid." if m["holds"] else f"violations {m['violations']}.")
+    )
+
+
+def _first_failures(res: DomainResult, mode: str) -> str:
+    """Which starts end the cells (index, state, reason): the cause of each c."""
+    r = res.runs[(res.runs["initial_heading"] == mode) & ~res.runs["success"].astype(bool)]
+    parts = []
+    for idx, grp in r.groupby("start"):
+        x = res.starts[int(idx)]
+        parts.append(
+            f"start {idx} (x, y = {x[0]:.3f}, {x[1]:.3f}; V_1 = {grp['V0'].iloc[0]:.4g}) "
+            f"in {len(grp)} cells ({', '.join(sorted(set(grp['reason'])))})"
+        )
+    return "First failures: " + ("; ".join(parts) if parts else "none") + "."
+
+
+_CELL_COLUMNS = ["u_max", "T", "c", "c_fail", "first_failure", "n_simulated",
+                 "c_kinematic_bound", "sample_censored"]  # fmt: skip
+
+
+def write_domain_outputs(
+    res: DomainResult, out: Path, *, source: Path | None = None
+) -> dict[str, Any]:
+    """Write table, runs, starts, figure, summary and reports of a domain study."""
+    out.mkdir(parents=True, exist_ok=True)
+    cfg, tab, mono = res.config, res.table, res.monotone
+    tab.to_csv(out / "domain_table.csv", index=False)
+    res.runs.to_csv(out / "domain_runs.csv", index=False)
+    st = pd.DataFrame(res.starts, columns=["x", "y", "theta_uniform"]).assign(V1=res.V0)
+    st.to_csv(out / "starts.csv", index_label="start")
+    if source is not None:
+        shutil.copyfile(source, out / "experiment.toml")
+    fig = _domain_figure(res, out)
+    region = (
+        "the workspace"
+        if cfg.sample_radius is None
+        else f"the disc of radius {cfg.sample_radius:g} m around the goal centre"
+    )
+    summary = {
+        "name": cfg.name,
+        "u_max_grid": list(cfg.u_max_grid),
+        "T_grid": list(cfg.T_grid),
+        "n_starts": cfg.n_starts,
+        "seed": cfg.seed,
+        "dt": cfg.dt,
+        "goal": cfg.goal,
+        "sample_radius": cfg.sample_radius,
+        "initial_heading": list(cfg.initial_heading),
+        "angle_form": cfg.qp.angle_form,
+        "safeties": list(cfg.qp.safeties),
+        "goals": list(cfg.qp.goals),
+        "omega_max": cfg.qp.omega_max,
+        "mu": cfg.qp.mu,
+        "monotone": mono,
+        "table": tab.to_dict(orient="records"),
+        "simulated_runs": len(res.runs),
+        "wall_time_s": res.wall_time_s,
+    }
+    blocks: list[Block] = [
+        ("h1", "Domain of attraction vs input bound and required time"),
+        (
+            "p",
+            f"One agent, goal {cfg.goal} (V_1 = ||p - (1.5, 1.5)||^2 - 0.25 and V_theta), "
+            f"safety rows {list(cfg.qp.safeties)}, omega_M = {cfg.qp.omega_max:g}, "
+            f"mu = {cfg.qp.mu:g}, dt = {cfg.dt:g} s, angle form `{cfg.qp.angle_form}`; "
+            f"{cfg.n_starts} positions (seed {cfg.seed}) uniform in {region}, outside C2, "
+            f"strictly safe; heading modes {list(cfg.initial_heading)} on the same positions. "
+            "For each (u_M, T), c is the largest sampled V_1(x0) such that every sampled "
+            "start with V_1(x0) <= c reaches V_1 <= 0 within T while every safety function "
+            "stays <= 0; c_fail is the smallest failing V_1(x0); starts are run in increasing "
+            "V_1(x0) until the first failure.",
+        ),
+        ("p", f"{len(res.runs)} simulated runs, wall time {res.wall_time_s:.1f} s."),
+    ]
+    for mode, m in mono.items():
+        sub = tab[tab["initial_heading"] == mode]
+        pivot = sub.pivot(index="u_max", columns="T", values="c").reset_index()
+        pivot.columns = ["u_M \\ T"] + [f"T={c:g}" for c in pivot.columns[1:]]
+        blocks += [
+            ("h2", f"theta(0): {mode}"),
+            (
+                "ul",
+                [
+                    _mono_verdict(m["in_T"], "T at fixed u_M"),
+                    _mono_verdict(m["in_u_max"], "u_M at fixed T"),
+                    _first_failures(res, mode),
+                ],
+            ),
+            ("table", pivot),
+            ("table", sub[_CELL_COLUMNS]),
+        ]
+    blocks.append(
+        (
+            "fig",
+            (fig, "c against T for each u_M, and against u_M for each T (paper figure DoA u T)"),
+        )
+    )
+    _write_reports(blocks, cfg.name, out)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str), encoding="utf-8")
+    return summary
