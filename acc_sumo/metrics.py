@@ -16,6 +16,7 @@ collided                   bool     some step had ``D <= 0``
 collision_time_s           s        time of the first such step (NaN if none)
 reach_time_s               s        first ``t`` with ``|v_f - v_d| < reach_tol`` (NaN)
 reached_within_T_ud        bool     ``reach_time_s <= T_ud``
+time_near_v_d_s            s        ``sum dt`` over steps with ``|v_f - v_d| < reach_tol``
 final_speed_error          m/s      ``|v_f - v_d|`` at the last step
 energy_u2                  N^2 s    ``sum u^2 dt``
 energy_a2                  m^2/s^3  ``sum (u/M)^2 dt``
@@ -58,7 +59,11 @@ from .errors import ConfigError
 from .fxts import fixed_time_gains, theorem_bound
 from .models import AccParams
 
-__all__ = ["METRIC_UNITS", "trace_metrics"]
+__all__ = ["METRICS_VERSION", "METRIC_UNITS", "run_metrics", "summarise", "trace_metrics"]
+
+#: bump when a metric's definition changes: finished runs are then measured again from
+#: their traces (acc_sumo.runner.collect), never mixed with rows of the old definition
+METRICS_VERSION = 2
 
 METRIC_UNITS: dict[str, str] = {
     "left_safe_set": "bool",
@@ -126,6 +131,7 @@ def trace_metrics(
         "collision_time_s": float(t[coll[0]]) if coll.size else math.nan,
         "reach_time_s": reach_time,
         "reached_within_T_ud": bool(reached.size > 0 and reach_time <= T_ud),
+        "time_near_v_d_s": float(reached.size * dt),
         "final_speed_error": float(err[-1]),
         "energy_u2": float(np.sum(u * u) * dt),
         "energy_a2": float(np.sum((u / params.M) ** 2) * dt),
@@ -220,6 +226,7 @@ _SUMMARY = {
     "min_gap_m": ("min_gap_m", "min"),
     "min_time_headway_s": ("min_time_headway_s", "min"),
     "reach_time_s_mean": ("reach_time_s", "mean"),
+    "time_near_v_d_s_mean": ("time_near_v_d_s", "mean"),
     "infeasible_steps": ("infeasible_steps", "sum"),
     "fallback_steps": ("fallback_steps", "sum"),
     "energy_a2_mean": ("energy_a2", "mean"),

@@ -9,7 +9,8 @@
 Contents: the comparison table (exactly the numbers of ``summary.csv``, printed with 6
 significant digits), figures of speed, ``h_S`` and ``u`` over time (one panel per
 controller, one line per value of the first numeric axis, one figure set per value of each
-other axis), energy per controller, and a section that states, from the measured numbers,
+other axis; a line ends with a red x where the vehicle collided), energy per controller,
+and a section that states, from the measured numbers,
 where the paper's claims reproduce and where they do not.
 """
 
@@ -106,10 +107,15 @@ def _time_figures(
             for j, v in enumerate(vals):
                 s = sub if v is None else sub[sub[colour_by] == v]
                 for _, g in s.groupby(["run_id", "vehicle"]):
+                    hit = np.flatnonzero(g["D"].to_numpy(float) <= 0.0)
+                    if hit.size:  # SUMO lets cars overlap after contact: stop the line there
+                        g = g.iloc[: hit[0] + 1]
                     y = g[qty].to_numpy(float)
                     if qty == "u" and np.all(np.isnan(y)):
                         continue
                     ax.plot(g["time"], y, color=cmap(j), lw=0.9)
+                    if hit.size:
+                        ax.plot(g["time"].iloc[-1], y[-1], "x", color="r", ms=6)
             if qty == "v_f":
                 ax.axhline(v_d, color="k", ls=":", lw=1)
                 lead = sub.drop_duplicates("time")
@@ -198,6 +204,30 @@ def _claims(summary: pd.DataFrame) -> list[tuple[str, str, str]]:
                 )
             )
     ames = [c for c in by.index if c.startswith("ames")]
+    if "time_near_v_d_s_mean" in summary.columns and ames:
+        t = summary.groupby("controller", sort=False)["time_near_v_d_s_mean"].mean()
+        ours = [c for c in ("paper", "paper+optimal+recovery") if c in t.index]
+        best_ames = max(float(t[a]) for a in ames)
+        text = ", ".join(f"{c} {t[c]:.2f} s" for c in ours)
+        text += f"; best Ames barrier {best_ames:.2f} s (mean time with |v_f - v_d| < tol)"
+        verdict = (
+            "reproduces"
+            if ours and all(t[c] > best_ames for c in ours)
+            else ("partly" if any(t[c] > best_ames for c in ours) else "does not reproduce")
+        )
+        out.append(
+            (
+                "The paper's QP tracks v_d for longer than Ames et al.'s optimal and "
+                "conservative CBFs before departing from it for safety.",
+                text
+                + (
+                    "; the faithful QP stays at v_d by not braking for the lead at all"
+                    if "paper" in ours
+                    else ""
+                ),
+                verdict,
+            )
+        )
     if has("paper") and ames:
         e_p = summary[summary.controller == "paper"]["energy_a2_mean"].mean()
         e_a = summary[summary.controller.isin(ames)]["energy_a2_mean"].mean()
@@ -228,6 +258,10 @@ def _table_html(df: pd.DataFrame) -> str:
         for row in df.itertuples(index=False)
     )
     return f'<table class="summary"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>'
+
+
+def _md(text: str) -> str:
+    return str(text).replace("|", "\\|")
 
 
 def _table_md(df: pd.DataFrame) -> str:
@@ -309,7 +343,7 @@ def write_report(out_dir: Path | str, *, v_d: float = 22.0) -> tuple[Path, Path]
         "",
         "| claim | measured | verdict |",
         "|---|---|---|",
-        *[f"| {c} | {m} | **{v}** |" for c, m, v in claims],
+        *[f"| {_md(c)} | {_md(m)} | **{v}** |" for c, m, v in claims],
         "",
         "## Comparison table (summary.csv)",
         "",

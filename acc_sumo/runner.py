@@ -40,7 +40,7 @@ import pandas as pd
 
 from .errors import ConfigError, check_choice
 from .experiment import ExperimentSpec, RunSpec, expand
-from .metrics import run_metrics, summarise
+from .metrics import METRICS_VERSION, run_metrics, summarise
 from .tomlw import dumps as toml_dumps
 
 __all__ = ["EXECUTORS", "TIMING_COLUMNS", "collect", "execute_run", "run_experiment"]
@@ -107,6 +107,7 @@ def execute_run(run: RunSpec, out_root: str, reach_tol: float = 0.1, T_ud: float
         for r in rows:
             r["run_status"], r["error"] = status, res.error or ""
             r["wall_time_s"] = res.wall_time_s
+            r["metrics_version"] = METRICS_VERSION
     except Exception as err:  # one failing run is recorded, the batch goes on
         status = "error"
         (tmp / "error.txt").write_text(traceback.format_exc())
@@ -124,6 +125,7 @@ class _Progress:
     def __init__(self, total: int, enabled: bool) -> None:
         self.total, self.enabled, self.done, self.t0 = total, enabled, 0, time.perf_counter()
         self.failed = 0
+        self.skipped = 0
 
     def tick(self, status: str) -> None:
         self.done += 1
@@ -131,7 +133,8 @@ class _Progress:
         if not self.enabled:
             return
         el = time.perf_counter() - self.t0
-        eta = el / self.done * (self.total - self.done)
+        new = self.done - self.skipped
+        eta = el / max(new, 1) * (self.total - self.done)
         width = 30
         fill = int(width * self.done / max(self.total, 1))
         bar = "#" * fill + "-" * (width - fill)
@@ -233,8 +236,11 @@ def run_experiment(
     _atomic_csv(pd.DataFrame([r.columns() for r in runs]), out / "runs.csv")
     todo = [r for r in runs if not (runs_dir / r.run_id / "metrics.csv").is_file()]
     bar = _Progress(len(runs), progress)
-    for _ in range(len(runs) - len(todo)):
-        bar.tick("skipped")
+    bar.done = bar.skipped = len(runs) - len(todo)
+    if progress and bar.done:
+        print(
+            f"{bar.done} of {len(runs)} runs already finished (same hash): skipped", file=sys.stderr
+        )
     try:
         if executor == "local":
             _local(todo, out, min(n_workers, max(len(todo), 1)), spec, bar.tick)
@@ -242,7 +248,7 @@ def run_experiment(
             _dask(todo, out, n_workers, spec, bar.tick, scheduler)
     finally:
         bar.close()
-    metrics = collect(out, runs)
+    metrics = collect(out, runs, spec.reach_tol, spec.T_ud)
     return metrics
 
 
@@ -252,13 +258,58 @@ def _resolved(spec: ExperimentSpec) -> dict[str, Any]:
     return raw
 
 
-def collect(out: Path, runs: Iterable[RunSpec]) -> pd.DataFrame:
-    """Concatenate finished runs' metrics (in expansion order); write metrics/summary CSV."""
+def _stale(df: pd.DataFrame) -> bool:
+    """A finished run measured by an older definition of the metrics (and not failed)."""
+    if "metrics_version" not in df.columns:
+        return bool((df.get("run_status", pd.Series(["ok"])) == "ok").any())
+    ok = df["run_status"] == "ok"
+    return bool((df.loc[ok, "metrics_version"] != METRICS_VERSION).any())
+
+
+def _remeasure(
+    run: RunSpec, run_dir: Path, old: pd.DataFrame, reach_tol: float, T_ud: float
+) -> pd.DataFrame:
+    """Recompute a finished run's metrics from its trace and events (no simulation)."""
+    from .sumo.scenario import parse_scenario
+    from .sumo.trace import read_events, read_trace
+
+    spec = parse_scenario(run.scenario, run.base_dir)
+    rows = run_metrics(
+        read_trace(run_dir / "trace.parquet"),
+        read_events(run_dir / "events.csv"),
+        spec,
+        run.controlled,
+        reach_tol=reach_tol,
+        T_ud=T_ud,
+    )
+    keep = old.set_index("vehicle")[["run_status", "error", "wall_time_s"]]
+    for r in rows:
+        for col in ("run_status", "error", "wall_time_s"):
+            r[col] = keep.loc[r["vehicle"], col] if r["vehicle"] in keep.index else None
+        r["metrics_version"] = METRICS_VERSION
+    df = pd.DataFrame([{**run.columns(), **r} for r in rows])
+    df.to_csv(run_dir / ".metrics.csv.tmp", index=False)
+    os.replace(run_dir / ".metrics.csv.tmp", run_dir / "metrics.csv")
+    return pd.read_csv(run_dir / "metrics.csv", keep_default_na=True)
+
+
+def collect(
+    out: Path, runs: Iterable[RunSpec], reach_tol: float = 0.1, T_ud: float = 10.0
+) -> pd.DataFrame:
+    """Concatenate finished runs' metrics (in expansion order); write metrics/summary CSV.
+
+    A run measured by an older version of :mod:`acc_sumo.metrics` is measured again from
+    its trace and events (``METRICS_VERSION``), so that every row obeys the same
+    definitions; nothing is simulated again.
+    """
     frames = []
     for r in runs:
         path = out / "runs" / r.run_id / "metrics.csv"
         if path.is_file():
-            frames.append(pd.read_csv(path, keep_default_na=True))
+            df = pd.read_csv(path, keep_default_na=True)
+            if _stale(df):
+                df = _remeasure(r, path.parent, df, reach_tol, T_ud)
+            frames.append(df)
     both = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
     timing = [c for c in TIMING_COLUMNS if c in both.columns]
     keys = [c for c in ("run_id", "controller", "vehicle") if c in both.columns]
