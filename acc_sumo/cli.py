@@ -1,4 +1,4 @@
-"""Command line: ``acc-sumo run | report | demo | networks``.
+"""Command line: ``acc-sumo run | report | demo | bench | networks``.
 
 - ``acc-sumo run FILE.toml --out DIR [--workers N] [--executor local|dask]
   [--scheduler ADDRESS] [--no-report]``: an experiment (a file with ``[controllers]``:
@@ -8,6 +8,8 @@
 - ``acc-sumo demo [--out DIR] [--vf0 V ...] [--controllers L ...] [--workers N]``: the
   paper's ACC comparison with the numpy integrator (no SUMO); prints the table and writes
   ``DIR/metrics.csv``, ``DIR/summary.csv`` and ``DIR/traces.parquet``.
+- ``acc-sumo bench [--sizes N ...] [--networks ...] [--modes ...] [--steps S]``: cost per
+  vehicle-step against SUMO alone (``bench.csv``, ``bench.png``); ``--memory``: peak RSS.
 - ``acc-sumo networks build``: rebuild ``networks/*/*.net.xml`` with eclipse-sumo's netconvert.
 
 Errors of acc_sumo (bad input, SUMO failures) print one line and exit with status 2.
@@ -158,6 +160,30 @@ def _networks(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench(args: argparse.Namespace) -> int:
+    from .bench import run_bench, run_case
+
+    if args.memory:
+        import json
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        case = ("bench_straight", args.memory_n, "exact", args.memory_steps)
+        print(f"memory: {case}", file=sys.stderr)
+        with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")) as pool:
+            row = pool.submit(run_case, *case).result()
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "memory.json").write_text(json.dumps(row, indent=1))
+        print(json.dumps(row, indent=1))
+        return 0
+    run_bench(
+        args.out, sizes=args.sizes, networks=args.networks, modes=args.modes, steps=args.steps
+    )
+    print(f"wrote {Path(args.out) / 'bench.csv'} and {Path(args.out) / 'bench.png'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="acc-sumo", description=__doc__.split("\n")[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -179,6 +205,20 @@ def build_parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("report", help="write report.html / report.md for a results folder")
     rep.add_argument("dir")
     rep.set_defaults(func=_report)
+    b = sub.add_parser("bench", help="cost per vehicle-step vs fleet size, vs SUMO alone")
+    b.add_argument("--out", default="results/bench")
+    b.add_argument("--sizes", type=int, nargs="+", default=[1, 10, 100, 1000, 5000])
+    b.add_argument("--networks", nargs="+", default=["bench_straight", "bench_ring"])
+    b.add_argument("--modes", nargs="+", default=["sumo_acc", "exact", "clarabel-batch", "cvxpy"])
+    b.add_argument("--steps", type=int, default=1000)
+    b.add_argument(
+        "--memory",
+        action="store_true",
+        help="instead: peak RSS of N followers over many steps, traces on",
+    )
+    b.add_argument("--memory-n", type=int, default=1000)
+    b.add_argument("--memory-steps", type=int, default=36000)
+    b.set_defaults(func=_bench)
     n = sub.add_parser("networks", help="SUMO networks")
     n.add_argument("action", choices=["build"])
     n.add_argument("--root", default=None, help="networks folder (default: ./networks)")

@@ -326,6 +326,7 @@ def run_scenario(spec: ScenarioSpec, out_dir: Path | str, *,
         loop = _Loop(spec, sim, tw, ev, ctrls)
         loop.check_departed()
         n = spec.n_steps
+        t_loop = _time.perf_counter()
         for k in range(n + 1):
             try:
                 error = loop.step(k, last=k == n)
@@ -334,10 +335,11 @@ def run_scenario(spec: ScenarioSpec, out_dir: Path | str, *,
                 ev.add(k * spec.step_length, "", "sumo_error", detail=error)
             if error is not None or not loop.traced:
                 break
+        t_loop = _time.perf_counter() - t_loop
         counts = dict(ev.counts)
     return RunResult(spec.name, out, trace_path, events_path, routes, k,
                      k * spec.step_length, _time.perf_counter() - wall0, error, counts,
-                     {"sumo_step_s": loop.t_sumo, "control_s": loop.t_ctrl})
+                     {"sumo_step_s": loop.t_sumo, "control_s": loop.t_ctrl, "loop_s": t_loop})
 
 
 def run_scenario_file(path: Path | str, out_dir: Path | str, **kwargs: Any) -> RunResult:

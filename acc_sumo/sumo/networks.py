@@ -43,7 +43,12 @@ __all__ = [
 ]
 
 #: names of the networks this module knows
-NETWORKS = ("straight", "ring", "highway")
+NETWORKS = ("straight", "ring", "highway", "bench_straight", "bench_ring")
+
+#: lanes and length of the benchmark networks (room for 5000+ vehicles at 10-20 m spacing)
+BENCH_LANES = 10
+BENCH_STRAIGHT_LENGTH = 20000.0  # m
+BENCH_RING_CIRCUMFERENCE = 6000.0  # m
 
 RING_CIRCUMFERENCE = 300.0  # m, before junction shaping (measure the built net)
 RING_SPEED = 30.0  # m/s
@@ -72,6 +77,8 @@ _INFO = {
     "straight": NetworkInfo("straight", ("E0",), False),
     "ring": NetworkInfo("ring", ("r0", "r1", "r2", "r3"), True),
     "highway": NetworkInfo("highway", ("hw_in", "merge", "hw_out"), False),
+    "bench_straight": NetworkInfo("bench_straight", ("E0",), False),
+    "bench_ring": NetworkInfo("bench_ring", ("r0", "r1", "r2", "r3"), True),
 }
 
 
@@ -128,8 +135,10 @@ def find_netconvert() -> Path:
     )
 
 
-def _ring_sources() -> tuple[str, str]:
-    r = RING_CIRCUMFERENCE / (2 * math.pi)
+def _ring_sources(
+    circumference: float = RING_CIRCUMFERENCE, lanes: int = 1
+) -> tuple[str, str]:
+    r = circumference / (2 * math.pi)
     nodes = ['<nodes>']
     for k in range(4):
         a = k * math.pi / 2
@@ -145,7 +154,7 @@ def _ring_sources() -> tuple[str, str]:
             a = (k + j / 16) * math.pi / 2
             pts.append(f"{r * math.cos(a):.3f},{r * math.sin(a):.3f}")
         edges.append(
-            f'    <edge id="r{k}" from="n{k}" to="n{(k + 1) % 4}" numLanes="1"'
+            f'    <edge id="r{k}" from="n{k}" to="n{(k + 1) % 4}" numLanes="{lanes}"'
             f' speed="{RING_SPEED}" shape="{" ".join(pts)}"/>'
         )
     edges.append("</edges>")
@@ -154,16 +163,22 @@ def _ring_sources() -> tuple[str, str]:
 
 def _sources(name: str) -> dict[str, str]:
     header = "<!-- acc_sumo network source; regenerate with acc_sumo.sumo.networks -->\n"
-    if name == "straight":
+    if name == "bench_ring":
+        nod, edg = _ring_sources(BENCH_RING_CIRCUMFERENCE, BENCH_LANES)
+        return {"nod": header + nod, "edg": header + edg}
+    if name in ("straight", "bench_straight"):
+        length = STRAIGHT_LENGTH if name == "straight" else BENCH_STRAIGHT_LENGTH
+        lanes = 1 if name == "straight" else BENCH_LANES
         nod = (
             "<nodes>\n"
             '    <node id="s0" x="0.0" y="0.0" type="priority"/>\n'
-            f'    <node id="s1" x="{STRAIGHT_LENGTH}" y="0.0" type="priority"/>\n'
+            f'    <node id="s1" x="{length}" y="0.0" type="priority"/>\n'
             "</nodes>\n"
         )
         edg = (
             "<edges>\n"
-            f'    <edge id="E0" from="s0" to="s1" numLanes="1" speed="{STRAIGHT_SPEED}"/>\n'
+            f'    <edge id="E0" from="s0" to="s1" numLanes="{lanes}"'
+            f' speed="{STRAIGHT_SPEED}"/>\n'
             "</edges>\n"
         )
         return {"nod": header + nod, "edg": header + edg}

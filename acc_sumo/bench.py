@@ -1,0 +1,233 @@
+"""``acc-sumo bench``: the cost of the closed loop per vehicle-step, against SUMO alone.
+
+For every network (``bench_straight``: 10 lanes x 20 km; ``bench_ring``: 10 lanes x 6 km
+loop) and fleet size N, one run per mode, each in a fresh process (one libsumo each):
+
+- ``sumo_acc``: SUMO alone, every follower on SUMO's ACC car-following model;
+- ``exact``, ``clarabel-batch``, ``cvxpy``: our loop (state read from SUMO, one
+  ``solve_batch`` per step for the whole fleet, accelerations written back, trace streamed
+  to Parquet) with every follower on the paper's QP with the RSS barrier and recovery,
+  solved by that backend.
+
+Vehicles: on the straight road one platoon per lane, a scripted constant-speed lead in
+front; on the ring the lanes are filled evenly (everyone follows someone). Measured, in
+one run: ``loop_us`` = wall time of the stepping loop / (N x steps) [us per vehicle-step],
+``control_us`` = the part spent in the controllers (rows + QP), ``sumo_us`` = the part in
+``simulationStep``, and the peak RSS of the process [MB]. The cvxpy path costs ~1 ms per
+vehicle-step, so it runs fewer steps (``cvxpy_budget`` vehicle-steps in all).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import resource
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from .errors import ConfigError, check_choice
+
+__all__ = ["BENCH_MODES", "BENCH_NETWORKS", "bench_scenario", "run_bench", "run_case"]
+
+BENCH_MODES = ("sumo_acc", "exact", "clarabel-batch", "cvxpy")
+BENCH_NETWORKS = ("bench_straight", "bench_ring")
+_LANES = 10
+
+
+def bench_scenario(
+    network: str, n: int, mode: str, steps: int, dt: float = 0.1, trace: bool = True
+) -> dict[str, Any]:
+    """The scenario table of one benchmark case (see the module docstring)."""
+    check_choice("network", network, BENCH_NETWORKS)
+    check_choice("mode", mode, BENCH_MODES)
+    if n < 1 or steps < 1:
+        raise ConfigError(f"N and steps must be >= 1, got N = {n}, steps = {steps}")
+    if mode == "sumo_acc":
+        ego: dict[str, Any] = {"kind": "sumo_acc", "vtype": "acc"}
+    else:
+        ego = {"kind": "fxt_cbf", "options": {"barrier": "rss", "recovery": True, "backend": mode}}
+    per_lane = [n // _LANES + (1 if k < n % _LANES else 0) for k in range(_LANES)]
+    platoons = []
+    for lane, k in enumerate(per_lane):
+        if k == 0:
+            continue
+        if network == "bench_straight":
+            members = ["lead", f"ego*{k}"]
+            platoons.append(
+                {
+                    "id": f"l{lane}",
+                    "members": members,
+                    "front": 19_000.0,
+                    "gaps": 15.0,
+                    "speeds": 15.0,
+                    "lane": lane,
+                }
+            )
+        else:
+            platoons.append(
+                {
+                    "id": f"l{lane}",
+                    "members": [f"ego*{k}"],
+                    "front": 0.0,
+                    "gaps": "even",
+                    "speeds": 10.0,
+                    "lane": lane,
+                }
+            )
+    return {
+        "name": f"bench_{network}_{mode}_{n}",
+        "network": network,
+        "step_length": dt,
+        "horizon": steps * dt,
+        "seed": 0,
+        "leader_range": 200.0,
+        "record": "followers" if trace else "followers",
+        "params": {"v_d": 15.0, "tau_d": 1.0},
+        "vtypes": {
+            "car": {"length": 5.0, "minGap": 2.5, "maxSpeed": 45.0},
+            "acc": {
+                "length": 5.0,
+                "minGap": 2.5,
+                "maxSpeed": 15.0,
+                "accel": 2.45,
+                "decel": 2.45,
+                "tau": 1.0,
+            },
+        },
+        "drivers": {"lead": {"kind": "constant"}, "ego": ego},
+        "platoons": platoons,
+    }
+
+
+def run_case(network: str, n: int, mode: str, steps: int, dt: float = 0.1) -> dict[str, Any]:
+    """Run one case in this process; returns its timings (call it in a fresh process)."""
+    from .sumo.loop import run_scenario
+    from .sumo.scenario import parse_scenario
+
+    spec = parse_scenario(bench_scenario(network, n, mode, steps, dt))
+    with tempfile.TemporaryDirectory(prefix="acc_sumo_bench_") as tmp:
+        t0 = time.perf_counter()
+        res = run_scenario(spec, tmp)
+        wall = time.perf_counter() - t0
+        trace_mb = (Path(tmp) / "trace.parquet").stat().st_size / 1e6
+    vs = n * steps
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KB on Linux
+    return {
+        "network": network,
+        "N": n,
+        "mode": mode,
+        "steps": steps,
+        "dt": dt,
+        "error": res.error or "",
+        "collisions": res.n_collisions,
+        "wall_s": wall,
+        "loop_s": res.timings.get("loop_s", float("nan")),
+        "loop_us": 1e6 * res.timings.get("loop_s", float("nan")) / vs,
+        "control_us": 1e6 * res.timings.get("control_s", float("nan")) / vs,
+        "sumo_us": 1e6 * res.timings.get("sumo_step_s", float("nan")) / vs,
+        "peak_rss_mb": rss,
+        "trace_mb": trace_mb,
+    }
+
+
+def _fresh(args: tuple[str, int, str, int, float]) -> dict[str, Any]:
+    return run_case(*args)
+
+
+def run_bench(
+    out_dir: Path | str,
+    *,
+    sizes: Sequence[int] = (1, 10, 100, 1000, 5000),
+    networks: Sequence[str] = BENCH_NETWORKS,
+    modes: Sequence[str] = BENCH_MODES,
+    steps: int = 1000,
+    cvxpy_budget: int = 20_000,
+    dt: float = 0.1,
+) -> pd.DataFrame:
+    """Run every case, write ``bench.csv`` and ``bench.png`` to out_dir, print ratios."""
+    for m in modes:
+        check_choice("mode", m, BENCH_MODES)
+    for nw in networks:
+        check_choice("network", nw, BENCH_NETWORKS)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    cases = []
+    for nw in networks:
+        for n in sizes:
+            for m in modes:
+                st = steps if m != "cvxpy" else max(5, min(steps, cvxpy_budget // n))
+                cases.append((nw, int(n), m, st, dt))
+    rows = []
+    ctx = mp.get_context("spawn")
+    for i, case in enumerate(cases, 1):
+        print(
+            f"[{i}/{len(cases)}] {case[0]} N={case[1]} {case[2]} ({case[3]} steps)",
+            file=sys.stderr,
+            flush=True,
+        )
+        with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
+            rows.append(pool.submit(_fresh, case).result())
+        pd.DataFrame(rows).to_csv(out / "bench.csv", index=False)
+    df = pd.DataFrame(rows)
+    _plot(df, out / "bench.png")
+    print(ratios(df).to_string(index=False))
+    return df
+
+
+def ratios(df: pd.DataFrame) -> pd.DataFrame:
+    """Per network and N: throughput of each mode relative to SUMO alone, and speed-ups.
+
+    "SUMO alone" is the cost of ``simulationStep`` in the ``sumo_acc`` run (SUMO moving
+    the whole fleet with its own ACC model, no Python in the loop); a mode's throughput
+    relative to it is ``sumo_us(sumo_acc) / loop_us(mode)``.
+    """
+    out = []
+    for (nw, n), g in df.groupby(["network", "N"]):
+        cost = dict(zip(g["mode"], g["loop_us"], strict=True))
+        ctrl = dict(zip(g["mode"], g["control_us"], strict=True))
+        sumo = dict(zip(g["mode"], g["sumo_us"], strict=True))
+        row: dict[str, Any] = {"network": nw, "N": n}
+        if "sumo_acc" in sumo:
+            row["sumo_alone_us"] = sumo["sumo_acc"]
+        for m in ("exact", "clarabel-batch", "cvxpy"):
+            if m in cost:
+                row[f"{m}_loop_us"] = cost[m]
+                row[f"{m}_qp_us"] = ctrl[m]
+            if m in cost and "sumo_acc" in sumo:
+                row[f"{m}_throughput_vs_sumo"] = sumo["sumo_acc"] / cost[m]
+        if "cvxpy" in ctrl and "clarabel-batch" in ctrl:
+            row["clarabel_batch_speedup_vs_cvxpy"] = ctrl["cvxpy"] / ctrl["clarabel-batch"]
+        if "cvxpy" in ctrl and "exact" in ctrl:
+            row["exact_speedup_vs_cvxpy"] = ctrl["cvxpy"] / ctrl["exact"]
+        out.append(row)
+    return pd.DataFrame(out)
+
+
+def _plot(df: pd.DataFrame, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    nets = list(dict.fromkeys(df["network"]))
+    fig, axes = plt.subplots(1, len(nets), figsize=(6 * len(nets), 4), squeeze=False)
+    for ax, nw in zip(axes[0], nets, strict=True):
+        g = df[df["network"] == nw]
+        for m, gm in g.groupby("mode"):
+            gm = gm.sort_values("N")
+            ax.loglog(gm["N"], gm["loop_us"], "o-", label=f"{m} (loop)")
+            if m != "sumo_acc":
+                ax.loglog(gm["N"], gm["control_us"], "x:", label=f"{m} (controller)")
+        ax.set(xlabel="controlled vehicles N", ylabel="us per vehicle-step", title=nw)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+    fig.suptitle(f"acc-sumo bench ({os.cpu_count()} cores)")
+    fig.savefig(path, dpi=90, bbox_inches="tight")
+    plt.close(fig)
