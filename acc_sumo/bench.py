@@ -88,7 +88,7 @@ def bench_scenario(
         "horizon": steps * dt,
         "seed": 0,
         "leader_range": 200.0,
-        "record": "followers" if trace else "followers",
+        "record": "followers",  # every controlled vehicle is traced
         "params": {"v_d": 15.0, "tau_d": 1.0},
         "vtypes": {
             "car": {"length": 5.0, "minGap": 2.5, "maxSpeed": 45.0},
