@@ -209,9 +209,7 @@ class SumoBridge:
         self._call("simulationStep", libsumo.simulationStep)
         raw = self._call("simulation.getCollisions", libsumo.simulation.getCollisions)
         self._collisions = [
-            Collision(
-                c.collider, c.victim, c.type, c.colliderSpeed, c.victimSpeed, c.lane, c.pos
-            )
+            Collision(c.collider, c.victim, c.type, c.colliderSpeed, c.victimSpeed, c.lane, c.pos)
             for c in raw
         ]
         return self._collisions
@@ -227,13 +225,13 @@ class SumoBridge:
 
     def pending_ids(self) -> tuple[str, ...]:
         """Ids of vehicles due to depart but not yet inserted (insertion blocked)."""
-        return tuple(self._call("simulation.getPendingVehicles",
-                                libsumo.simulation.getPendingVehicles))
+        return tuple(
+            self._call("simulation.getPendingVehicles", libsumo.simulation.getPendingVehicles)
+        )
 
     def arrived_ids(self) -> tuple[str, ...]:
         """Ids of the vehicles that left the network in the last step."""
-        return tuple(self._call("simulation.getArrivedIDList",
-                                libsumo.simulation.getArrivedIDList))
+        return tuple(self._call("simulation.getArrivedIDList", libsumo.simulation.getArrivedIDList))
 
     # ------------------------------------------------------------------ adding
     def add_route(self, route_id: str, edges: Sequence[str]) -> None:
@@ -258,15 +256,34 @@ class SumoBridge:
         )  # fmt: skip
 
     # ------------------------------------------------------------------ getters
+    def _many(self, what: str, fn: Any, ids: Sequence[str], *extra: Any) -> list[Any]:
+        """``[fn(i, *extra) for i in ids]`` with one open-check and one error wrapper."""
+        if not self._open:
+            raise SimulationError(f"{what}: the SUMO simulation is not open")
+        try:
+            return [fn(i, *extra) for i in ids]
+        except SUMO_ERRORS as err:
+            bad = next((i for i in ids if not self._exists(i)), None)
+            who = f" (vehicle {bad!r})" if bad is not None else ""
+            raise SimulationError(f"SUMO error in {what}{who}: {err}") from err
+
+    def _exists(self, vid: str) -> bool:
+        try:
+            libsumo.vehicle.getSpeed(vid)
+            return True
+        except SUMO_ERRORS:
+            return False
+
     def speeds(self, ids: Sequence[str]) -> np.ndarray:
         """Speeds [m/s] of ``ids``."""
-        get = libsumo.vehicle.getSpeed
-        return np.array([self._call("vehicle.getSpeed", get, i) for i in ids], dtype=float)
+        return np.array(self._many("vehicle.getSpeed", libsumo.vehicle.getSpeed, ids), dtype=float)
 
     def accelerations(self, ids: Sequence[str]) -> np.ndarray:
         """Accelerations [m/s^2] of ``ids`` over the last step ((v - v_prev) / dt)."""
-        get = libsumo.vehicle.getAcceleration
-        return np.array([self._call("vehicle.getAcceleration", get, i) for i in ids], dtype=float)
+        return np.array(
+            self._many("vehicle.getAcceleration", libsumo.vehicle.getAcceleration, ids),
+            dtype=float,
+        )
 
     def lane_positions(self, ids: Sequence[str]) -> np.ndarray:
         """Front-bumper positions [m] of ``ids`` on their current lanes."""
@@ -285,9 +302,7 @@ class SumoBridge:
             self._min_gap[veh_id] = g
         return g
 
-    def leaders(
-        self, ids: Sequence[str], max_range: float
-    ) -> tuple[list[str | None], np.ndarray]:
+    def leaders(self, ids: Sequence[str], max_range: float) -> tuple[list[str | None], np.ndarray]:
         """Leader id and bumper-to-bumper gap [m] of each of ``ids``.
 
         The gap is ``getLeader(id, max_range)[1] + minGap(id)``: SUMO subtracts the
@@ -298,8 +313,8 @@ class SumoBridge:
         get = libsumo.vehicle.getLeader
         out_ids: list[str | None] = []
         gaps = np.full(len(ids), math.inf)
-        for k, vid in enumerate(ids):
-            res = self._call("vehicle.getLeader", get, vid, max_range)
+        results = self._many("vehicle.getLeader", get, ids, max_range)
+        for k, (vid, res) in enumerate(zip(ids, results, strict=True)):
             if res is None or not res[0] or res[0] == vid:  # alone on a loop: itself
                 out_ids.append(None)
                 continue
@@ -327,9 +342,7 @@ class SumoBridge:
     def set_lane_change_mode(self, ids: Sequence[str], mode: int) -> None:
         """Set SUMO's lane-change mode (bit field; 0 = never change lanes) of ``ids``."""
         for i in ids:
-            self._call(
-                "vehicle.setLaneChangeMode", libsumo.vehicle.setLaneChangeMode, i, int(mode)
-            )
+            self._call("vehicle.setLaneChangeMode", libsumo.vehicle.setLaneChangeMode, i, int(mode))
 
     def set_accelerations(
         self, ids: Sequence[str], accel: np.ndarray, duration: float | None = None
