@@ -14,7 +14,9 @@ front; on the ring the lanes are filled evenly (everyone follows someone). Measu
 one run: ``loop_us`` = wall time of the stepping loop / (N x steps) [us per vehicle-step],
 ``control_us`` = the part spent in the controllers (rows + QP), ``sumo_us`` = the part in
 ``simulationStep``, and the peak RSS of the process [MB]. The cvxpy path costs ~1 ms per
-vehicle-step, so it runs fewer steps (``cvxpy_budget`` vehicle-steps in all).
+vehicle-step and clarabel-batch ~50 us, so they run fewer steps (``cvxpy_budget`` and
+``batch_budget`` vehicle-steps per case; the ``steps`` column says how many); the cost
+per vehicle-step does not depend on the number of steps.
 """
 
 from __future__ import annotations
@@ -149,6 +151,7 @@ def run_bench(
     modes: Sequence[str] = BENCH_MODES,
     steps: int = 1000,
     cvxpy_budget: int = 20_000,
+    batch_budget: int = 1_000_000,
     dt: float = 0.1,
 ) -> pd.DataFrame:
     """Run every case, write ``bench.csv`` and ``bench.png`` to out_dir, print ratios."""
@@ -162,7 +165,8 @@ def run_bench(
     for nw in networks:
         for n in sizes:
             for m in modes:
-                st = steps if m != "cvxpy" else max(5, min(steps, cvxpy_budget // n))
+                budget = {"cvxpy": cvxpy_budget, "clarabel-batch": batch_budget}.get(m)
+                st = steps if budget is None else max(5, min(steps, budget // n))
                 cases.append((nw, int(n), m, st, dt))
     rows = []
     ctx = mp.get_context("spawn")

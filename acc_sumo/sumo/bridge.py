@@ -310,20 +310,20 @@ class SumoBridge:
         (id None, gap inf); SUMO looks only along the route's best lanes.
         """
         check_positive("max_range [m]", max_range)
-        get = libsumo.vehicle.getLeader
-        out_ids: list[str | None] = []
+        results = self._many("vehicle.getLeader", libsumo.vehicle.getLeader, ids, max_range)
+        mg = self._min_gap
+        for vid in ids:
+            if vid not in mg:
+                self.min_gap(vid)
+        out_ids: list[str | None] = [None] * len(ids)
         gaps = np.full(len(ids), math.inf)
-        results = self._many("vehicle.getLeader", get, ids, max_range)
         for k, (vid, res) in enumerate(zip(ids, results, strict=True)):
             if res is None or not res[0] or res[0] == vid:  # alone on a loop: itself
-                out_ids.append(None)
                 continue
-            gap = float(res[1]) + self.min_gap(vid)
-            if gap > max_range:
-                out_ids.append(None)
-                continue
-            out_ids.append(res[0])
-            gaps[k] = gap
+            gap = res[1] + mg[vid]
+            if gap <= max_range:
+                out_ids[k] = res[0]
+                gaps[k] = gap
         return out_ids, gaps
 
     # ------------------------------------------------------------------ setters
@@ -360,5 +360,10 @@ class SumoBridge:
             raise SimulationError(f"non-finite acceleration commanded to vehicles {bad}")
         d = self.step_length if duration is None else check_positive("duration [s]", duration)
         setter = libsumo.vehicle.setAcceleration
-        for vid, ak in zip(ids, a.tolist(), strict=True):
-            self._call("vehicle.setAcceleration", setter, vid, ak, d)
+        if not self._open:
+            raise SimulationError("vehicle.setAcceleration: the SUMO simulation is not open")
+        try:
+            for vid, ak in zip(ids, a.tolist(), strict=True):
+                setter(vid, ak, d)
+        except SUMO_ERRORS as err:
+            raise SimulationError(f"SUMO error in vehicle.setAcceleration: {err}") from err

@@ -134,6 +134,7 @@ class _Loop:
         self.ongoing: set[tuple[str, str]] = set()
         self.t_sumo = self.t_ctrl = 0.0
         self._static_ids: list[str] = []
+        self.prev_v: dict[str, float] = {}
         self._static_cache: dict[str, Any] | None = None
 
     def check_departed(self) -> None:
@@ -185,8 +186,14 @@ class _Loop:
         others = [lv for lv in uniq if lv not in v_of]
         lv_speed = dict(zip(others, self.sim.speeds(others).tolist(), strict=True))
         lv_speed.update({lv: v_of[lv] for lv in uniq if lv in v_of})
-        unscripted = [lv for lv in uniq if lv not in a_script]
+        # a leader's acceleration: the commanded a(t_k) of a scripted one; otherwise its
+        # acceleration over the last step, (v - v_prev)/dt, which is SUMO's
+        # getAcceleration, from our own speed reads where the leader is traced
+        pv = self.prev_v
+        known = {lv: (v_of[lv] - pv[lv]) / self.dt for lv in uniq if lv in v_of and lv in pv}
+        unscripted = [lv for lv in uniq if lv not in a_script and lv not in known]
         lv_acc = dict(zip(unscripted, self.sim.accelerations(unscripted).tolist(), strict=True))
+        lv_acc.update({lv: known[lv] for lv in uniq if lv in known and lv not in a_script})
         lv_acc.update({lv: a_script[lv] for lv in uniq if lv in a_script})
         has = np.array([lv is not None for lv in leaders], dtype=bool)
         vl = np.array(
@@ -267,6 +274,7 @@ class _Loop:
         )
         expected = np.maximum(0.0, v_before + np.concatenate([cmd_a, s_a]) * self.dt)
         self.expected_v = dict(zip(cmd_ids + s_ids, expected.tolist(), strict=True))
+        self.prev_v = v_of
         t0 = _time.perf_counter()
         collisions = self.sim.step()
         self.t_sumo += _time.perf_counter() - t0

@@ -135,11 +135,9 @@ def find_netconvert() -> Path:
     )
 
 
-def _ring_sources(
-    circumference: float = RING_CIRCUMFERENCE, lanes: int = 1
-) -> tuple[str, str]:
+def _ring_sources(circumference: float = RING_CIRCUMFERENCE, lanes: int = 1) -> tuple[str, str]:
     r = circumference / (2 * math.pi)
-    nodes = ['<nodes>']
+    nodes = ["<nodes>"]
     for k in range(4):
         a = k * math.pi / 2
         nodes.append(

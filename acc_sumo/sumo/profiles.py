@@ -61,8 +61,12 @@ class LeadProfile:
     def __post_init__(self) -> None:
         check_choice("profile kind", self.kind, PROFILE_KINDS)
         if self.kind == "sinusoid":
-            check_range("sinusoid amplitude [m/s^2] (|a_L| <= a_l a_g)", abs(self.amplitude),
-                        0.0, self.bound)
+            check_range(
+                "sinusoid amplitude [m/s^2] (|a_L| <= a_l a_g)",
+                abs(self.amplitude),
+                0.0,
+                self.bound,
+            )
             check_positive("sinusoid period [s]", self.period)
             check_range("sinusoid phase [rad]", self.phase)
             check_range("sinusoid start [s]", self.start, 0.0)
@@ -76,8 +80,9 @@ class LeadProfile:
                 )
             t = np.asarray(self.times, dtype=float)
             if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-                raise ConfigError(f"{what} must be finite and strictly increasing, got "
-                                  f"{list(self.times)[:10]}")
+                raise ConfigError(
+                    f"{what} must be finite and strictly increasing, got {list(self.times)[:10]}"
+                )
             v = np.asarray(self.values, dtype=float)
             if not np.all(np.isfinite(v)):
                 raise ConfigError(f"{self.kind} profile values must be finite")

@@ -129,8 +129,10 @@ class _RouteGeometry:
                 nxt = net.getEdge(edges[(k + 1) % len(edges)])
                 conns = e.getOutgoing().get(nxt, [])
                 if not conns:
-                    raise ConfigError(f"{where}: edge {eid!r} does not connect to "
-                                      f"{nxt.getID()!r}; give a drivable route")
+                    raise ConfigError(
+                        f"{where}: edge {eid!r} does not connect to "
+                        f"{nxt.getID()!r}; give a drivable route"
+                    )
                 via = [c for c in conns if c.getFromLane().getIndex() == idx] or conns
                 vid = via[0].getViaLaneID()
                 s += net.getLane(vid).getLength() if vid else 0.0
@@ -145,8 +147,9 @@ class _RouteGeometry:
         if self.loop:
             s = s % self.total
         elif s < 0 or s > self.total:
-            raise ConfigError(f"{where}: position {s:.3f} m is outside the route "
-                              f"(0 .. {self.total:.3f} m)")
+            raise ConfigError(
+                f"{where}: position {s:.3f} m is outside the route (0 .. {self.total:.3f} m)"
+            )
         for k in range(len(self.edges) - 1, -1, -1):
             if s >= self.starts[k]:
                 off = s - self.starts[k]
@@ -188,16 +191,18 @@ def build_layout(spec: ScenarioSpec, net_file: Path) -> Layout:
         geo = _RouteGeometry(net, edges, p.lane, loop, where)
         start_lanes = net.getEdge(edges[0]).getLaneNumber()
         if p.lane >= start_lanes:
-            raise ConfigError(f"{where} lane must be < {start_lanes} (lanes of edge "
-                              f"{edges[0]!r}), got {p.lane}")
+            raise ConfigError(
+                f"{where} lane must be < {start_lanes} (lanes of edge {edges[0]!r}), got {p.lane}"
+            )
         lengths = [float(spec.vtypes[spec.drivers[m].vtype]["length"]) for m in p.members]
         if p.gaps is None:
             if not loop:
                 raise ConfigError(f"{where}: gaps = 'even' needs a looping route (ring)")
             g = (geo.total - sum(lengths)) / len(lengths)
             if g <= 0:
-                raise ConfigError(f"{where}: {len(lengths)} vehicles do not fit on the "
-                                  f"{geo.total:.1f} m loop")
+                raise ConfigError(
+                    f"{where}: {len(lengths)} vehicles do not fit on the {geo.total:.1f} m loop"
+                )
             gaps = [g] * len(lengths)
         else:
             gaps = list(p.gaps)
@@ -207,8 +212,10 @@ def build_layout(spec: ScenarioSpec, net_file: Path) -> Layout:
             if k > 0:
                 front -= lengths[k - 1] + gaps[k - 1]
             if not loop and front - lengths[k] < 0:
-                raise ConfigError(f"{where} member {k}: its back ({front - lengths[k]:.3f} m)"
-                                  " would be before the start of the route; increase front")
+                raise ConfigError(
+                    f"{where} member {k}: its back ({front - lengths[k]:.3f} m)"
+                    " would be before the start of the route; increase front"
+                )
             idx, pos = geo.locate(front, f"{where} member {k}")
             if not loop and idx > 0 and pos < lengths[k]:
                 pos = min(lengths[k], geo.lengths[idx])  # keep the body on one edge
@@ -221,8 +228,9 @@ def build_layout(spec: ScenarioSpec, net_file: Path) -> Layout:
     for f in spec.flows:
         for e in f.route:
             check_choice(f"flow {f.id!r} route edge", e, edge_ids)
-        routes[f"flow_{f.id}"] = (f'    <route id={quoteattr("flow_" + f.id)} '
-                                  f'edges="{" ".join(f.route)}"/>')
+        routes[f"flow_{f.id}"] = (
+            f'    <route id={quoteattr("flow_" + f.id)} edges="{" ".join(f.route)}"/>'
+        )
     lines += list(routes.values())
     for pl in placements:
         lines.append(

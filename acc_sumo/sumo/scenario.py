@@ -217,11 +217,38 @@ class ScenarioSpec:
         return out
 
 
-_TOP_KEYS = ("kind", "name", "network", "step_length", "horizon", "seed", "leader_range", "record",
-             "params", "vtypes", "drivers", "platoons", "flows")
-_DRIVER_KEYS = ("kind", "vtype", "options", "params", "model", "amplitude", "period",
-                "phase", "start", "times", "accels", "file", "time_column", "speed_column",
-                "desired_speed")
+_TOP_KEYS = (
+    "kind",
+    "name",
+    "network",
+    "step_length",
+    "horizon",
+    "seed",
+    "leader_range",
+    "record",
+    "params",
+    "vtypes",
+    "drivers",
+    "platoons",
+    "flows",
+)
+_DRIVER_KEYS = (
+    "kind",
+    "vtype",
+    "options",
+    "params",
+    "model",
+    "amplitude",
+    "period",
+    "phase",
+    "start",
+    "times",
+    "accels",
+    "file",
+    "time_column",
+    "speed_column",
+    "desired_speed",
+)
 _PLATOON_KEYS = ("id", "members", "front", "gaps", "speeds", "lane", "route")
 _FLOW_KEYS = ("id", "driver", "route", "period", "begin", "end", "lane", "speed")
 _PARAM_NAMES = tuple(f.name for f in fields(AccParams))
@@ -238,8 +265,13 @@ def _params(where: str, base: Mapping[str, Any], over: Any) -> AccParams:
         raise ConfigError(f"{where}: {err}") from err
 
 
-def _driver(name: str, t: Mapping[str, Any], params: Mapping[str, Any], base_dir: Path,
-            vtypes: Mapping[str, Any]) -> DriverSpec:
+def _driver(
+    name: str,
+    t: Mapping[str, Any],
+    params: Mapping[str, Any],
+    base_dir: Path,
+    vtypes: Mapping[str, Any],
+) -> DriverSpec:
     where = f"[drivers.{name}]"
     _check_keys(where, t, _DRIVER_KEYS)
     if "kind" not in t:
@@ -250,46 +282,71 @@ def _driver(name: str, t: Mapping[str, Any], params: Mapping[str, Any], base_dir
     options = dict(_table(f"{where} options", t.get("options", {})))
     model = dict(_table(f"{where} model", t.get("model", {})))
     if options and kind not in CONTROLLER_KINDS:
-        raise ConfigError(f"{where} options are for controller kinds {list(CONTROLLER_KINDS)}, "
-                          f"not kind {kind!r}")
+        raise ConfigError(
+            f"{where} options are for controller kinds {list(CONTROLLER_KINDS)}, not kind {kind!r}"
+        )
     check_vtype_attrs(f"{where} model", model)
     profile = None
     if kind in PROFILE_KINDS:
         profile = _profile(where, kind, t, p, base_dir)
-    extra = {"amplitude", "period", "phase", "start", "times", "accels", "file",
-             "time_column", "speed_column"} & set(t)
+    extra = {
+        "amplitude",
+        "period",
+        "phase",
+        "start",
+        "times",
+        "accels",
+        "file",
+        "time_column",
+        "speed_column",
+    } & set(t)
     if extra and kind not in PROFILE_KINDS:
-        raise ConfigError(f"{where}: keys {sorted(extra)} are for scripted kinds "
-                          f"{list(PROFILE_KINDS)}, not kind {kind!r}")
+        raise ConfigError(
+            f"{where}: keys {sorted(extra)} are for scripted kinds "
+            f"{list(PROFILE_KINDS)}, not kind {kind!r}"
+        )
     desired = t.get("desired_speed")
     if desired is not None:
         if kind not in SUMO_MODELS:
-            raise ConfigError(f"{where} desired_speed is for SUMO kinds {list(SUMO_MODELS)}, "
-                              f"not kind {kind!r}")
+            raise ConfigError(
+                f"{where} desired_speed is for SUMO kinds {list(SUMO_MODELS)}, not kind {kind!r}"
+            )
         desired = check_positive(f"{where} desired_speed", desired)
-    return DriverSpec(name, kind, vtype, MappingProxyType(options), p,
-                      MappingProxyType(model), profile, desired)
+    return DriverSpec(
+        name, kind, vtype, MappingProxyType(options), p, MappingProxyType(model), profile, desired
+    )
 
 
-def _profile(where: str, kind: str, t: Mapping[str, Any], p: AccParams,
-             base_dir: Path) -> LeadProfile:
+def _profile(
+    where: str, kind: str, t: Mapping[str, Any], p: AccParams, base_dir: Path
+) -> LeadProfile:
     bound = p.a_l * p.a_g
     try:
         if kind == "sinusoid":
-            return LeadProfile(kind, amplitude=float(t.get("amplitude", 0.0)),
-                               period=float(t.get("period", 10.0)),
-                               phase=float(t.get("phase", 0.0)),
-                               start=float(t.get("start", 0.0)), bound=bound)
+            return LeadProfile(
+                kind,
+                amplitude=float(t.get("amplitude", 0.0)),
+                period=float(t.get("period", 10.0)),
+                phase=float(t.get("phase", 0.0)),
+                start=float(t.get("start", 0.0)),
+                bound=bound,
+            )
         if kind == "piecewise":
-            return LeadProfile(kind, times=tuple(map(float, t.get("times", ()))),
-                               values=tuple(map(float, t.get("accels", ()))), bound=bound)
+            return LeadProfile(
+                kind,
+                times=tuple(map(float, t.get("times", ()))),
+                values=tuple(map(float, t.get("accels", ()))),
+                bound=bound,
+            )
         if kind == "csv":
             if "file" not in t:
                 raise ConfigError("a csv driver needs file = 'path/to/cycle.csv'")
             path = Path(t["file"])
             times, speeds = read_drive_cycle(
                 path if path.is_absolute() else base_dir / path,
-                t.get("time_column", "time"), t.get("speed_column", "speed"))
+                t.get("time_column", "time"),
+                t.get("speed_column", "speed"),
+            )
             return LeadProfile(kind, times=times, values=speeds)
         return LeadProfile(kind)
     except (ConfigError, TypeError, ValueError) as err:
@@ -334,8 +391,15 @@ def _platoon(k: int, t: Mapping[str, Any], drivers: Mapping[str, DriverSpec]) ->
     route = t.get("route")
     if route is not None and (not isinstance(route, list) or not route):
         raise ConfigError(f"{where} route must be a non-empty list of edge ids, got {route!r}")
-    return PlatoonSpec(pid, members, check_range(f"{where} front [m]", t.get("front", 0.0), 0.0),
-                       gaps, speeds, lane, None if route is None else tuple(map(str, route)))
+    return PlatoonSpec(
+        pid,
+        members,
+        check_range(f"{where} front [m]", t.get("front", 0.0), 0.0),
+        gaps,
+        speeds,
+        lane,
+        None if route is None else tuple(map(str, route)),
+    )
 
 
 def _flow(k: int, t: Mapping[str, Any], drivers: Mapping[str, DriverSpec]) -> FlowSpec:
@@ -348,9 +412,16 @@ def _flow(k: int, t: Mapping[str, Any], drivers: Mapping[str, DriverSpec]) -> Fl
         raise ConfigError(f"{where} route must be a non-empty list of edge ids, got {route!r}")
     begin = check_range(f"{where} begin [s]", t.get("begin", 0.0), 0.0)
     end = check_range(f"{where} end [s]", t.get("end", 3600.0), begin, low_open=True)
-    return FlowSpec(str(t.get("id", f"flow{k}")), driver, tuple(map(str, route)),
-                    check_positive(f"{where} period [s]", t.get("period", 5.0)), begin, end,
-                    str(t.get("lane", "best")), str(t.get("speed", "max")))
+    return FlowSpec(
+        str(t.get("id", f"flow{k}")),
+        driver,
+        tuple(map(str, route)),
+        check_positive(f"{where} period [s]", t.get("period", 5.0)),
+        begin,
+        end,
+        str(t.get("lane", "best")),
+        str(t.get("speed", "max")),
+    )
 
 
 def parse_scenario(data: Mapping[str, Any], base_dir: Path | str = ".") -> ScenarioSpec:
@@ -381,23 +452,31 @@ def parse_scenario(data: Mapping[str, Any], base_dir: Path | str = ".") -> Scena
         str(n): _driver(str(n), _table(f"[drivers.{n}]", t), params, Path(base_dir), vtypes)
         for n, t in _table("[drivers]", data.get("drivers", {})).items()
     }
-    platoons = tuple(_platoon(k, _table("[[platoons]]", t), drivers)
-                     for k, t in enumerate(data.get("platoons", [])))
+    platoons = tuple(
+        _platoon(k, _table("[[platoons]]", t), drivers)
+        for k, t in enumerate(data.get("platoons", []))
+    )
     ids = [p.id for p in platoons]
     if len(set(ids)) != len(ids):
         raise ConfigError(f"platoon ids must be unique, got {ids}")
     if not platoons:
         raise ConfigError("scenario needs at least one [[platoons]] entry")
-    flows = tuple(_flow(k, _table("[[flows]]", t), drivers)
-                  for k, t in enumerate(data.get("flows", [])))
+    flows = tuple(
+        _flow(k, _table("[[flows]]", t), drivers) for k, t in enumerate(data.get("flows", []))
+    )
     return ScenarioSpec(
-        name=str(data.get("name", "scenario")), network=network, step_length=dt,
-        horizon=horizon, seed=seed,
+        name=str(data.get("name", "scenario")),
+        network=network,
+        step_length=dt,
+        horizon=horizon,
+        seed=seed,
         leader_range=check_positive("leader_range [m]", data.get("leader_range", 500.0)),
         record=check_choice("record", data.get("record", "platoons"), RECORD_CHOICES),
         params=_params("[params]", {}, params),
-        vtypes=MappingProxyType(vtypes), drivers=MappingProxyType(drivers),
-        platoons=platoons, flows=flows,
+        vtypes=MappingProxyType(vtypes),
+        drivers=MappingProxyType(drivers),
+        platoons=platoons,
+        flows=flows,
     )
 
 

@@ -64,8 +64,16 @@ class TraceWriter:
         self._n_buf = 0
         self.n_rows = 0
 
-    def append(self, time: float, vehicle: list[str], driver: list[str], leader: list[str],
-               status: list[str], fallback: np.ndarray, **floats: np.ndarray) -> None:
+    def append(
+        self,
+        time: float,
+        vehicle: list[str],
+        driver: list[str],
+        leader: list[str],
+        status: list[str],
+        fallback: np.ndarray,
+        **floats: np.ndarray,
+    ) -> None:
         """Add one step's rows (every array has one entry per vehicle)."""
         n = len(vehicle)
         if n == 0:
@@ -73,8 +81,14 @@ class TraceWriter:
         missing = set(_FLOAT_COLS) - set(floats)
         if missing:
             raise ConfigError(f"trace rows miss columns {sorted(missing)}")
-        cols = {"time": np.full(n, time), "vehicle": vehicle, "driver": driver,
-                "leader": leader, "status": status, "fallback": np.asarray(fallback, bool)}
+        cols = {
+            "time": np.full(n, time),
+            "vehicle": vehicle,
+            "driver": driver,
+            "leader": leader,
+            "status": status,
+            "fallback": np.asarray(fallback, bool),
+        }
         cols.update({k: np.asarray(floats[k], dtype=float) for k in _FLOAT_COLS})
         self._buf.append(cols)
         self._n_buf += n
@@ -108,8 +122,12 @@ class TraceWriter:
     def __enter__(self) -> TraceWriter:
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
         self.close()
 
 
@@ -123,8 +141,15 @@ class EventLog:
         self._csv.writerow(EVENT_COLUMNS)
         self.counts: dict[str, int] = {}
 
-    def add(self, time: float, vehicle: str, kind: str, other: str = "",
-            value: float = float("nan"), detail: str = "") -> None:
+    def add(
+        self,
+        time: float,
+        vehicle: str,
+        kind: str,
+        other: str = "",
+        value: float = float("nan"),
+        detail: str = "",
+    ) -> None:
         """Record one event (``value``'s unit goes into ``detail``)."""
         self._csv.writerow([repr(float(time)), vehicle, kind, other, repr(float(value)), detail])
         self.counts[kind] = self.counts.get(kind, 0) + 1
@@ -137,8 +162,12 @@ class EventLog:
     def __enter__(self) -> EventLog:
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
         self.close()
 
 
@@ -149,5 +178,9 @@ def read_trace(path: Path | str) -> pd.DataFrame:
 
 def read_events(path: Path | str) -> pd.DataFrame:
     """The events as a DataFrame (columns :data:`EVENT_COLUMNS`)."""
-    return pd.read_csv(path, keep_default_na=False, na_values={"value": ["nan"]},
-                       dtype={"vehicle": str, "other": str, "kind": str, "detail": str})
+    return pd.read_csv(
+        path,
+        keep_default_na=False,
+        na_values={"value": ["nan"]},
+        dtype={"vehicle": str, "other": str, "kind": str, "detail": str},
+    )
