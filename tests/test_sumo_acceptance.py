@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_ring_safe_followers_no_collision(tmp_path: Path) -> None:
     s = load_scenario(ROOT / "experiments" / "ring_waves.toml")
-    s = dataclasses.replace(s, horizon=200.0)
+    assert s.horizon == 600.0  # the acceptance horizon, run in full (exact QP backend)
     only = dataclasses.replace(s.platoons[0], members=("krauss",) * len(s.platoons[0].members))
     base = run_scenario(dataclasses.replace(s, platoons=(only,)), tmp_path / "krauss")
     safe = run_scenario(s, tmp_path / "safe")
@@ -37,6 +37,7 @@ def test_ring_safe_followers_no_collision(tmp_path: Path) -> None:
           f"{var_safe:.3f} (safe ones {df[df.driver == 'safe'].v_f.var():.3f})")
     assert var_base > 0.5  # waves exist
     assert df.D.min() > 0
+    assert var_safe < var_base  # measured: 0.80 vs 1.47 (m/s)^2
 
 
 def test_highway_cut_ins_leave_and_return(tmp_path: Path) -> None:

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import tomllib
 
+from acc_sumo.cli import main
 from acc_sumo.sumo.loop import run_scenario, run_scenario_file
 from acc_sumo.sumo.scenario import load_scenario, parse_scenario
 
@@ -28,6 +29,7 @@ def test_scenario_file_runs(tmp_path: Path, name: str, horizon: float) -> None:
     text = src.read_text().replace(f"horizon = {data['horizon']}", f"horizon = {horizon}", 1)
     path = tmp_path / f"{name}.toml"
     path.write_text(text)
+    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 0  # through the CLI
     r = run_scenario_file(path, tmp_path / "out")
     assert r.ok, r.error
     assert r.sim_time == pytest.approx(horizon)
