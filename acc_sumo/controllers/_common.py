@@ -160,3 +160,30 @@ def batch_result(
         fallback=~ok,
         solve_time_s=np.full(N, float(sol.solve_time_s) / max(N, 1)),
     )
+
+
+def acc_params(params: Any) -> Any:
+    """``params`` if it is an :class:`~acc_sumo.models.AccParams`, the defaults for None."""
+    from ..errors import ConfigError
+    from ..models import AccParams
+
+    p = params if params is not None else AccParams()
+    if not isinstance(p, AccParams):
+        raise ConfigError(f"params must be an AccParams, got {type(p).__name__}")
+    return p
+
+
+def acc_solve_batch(ctrl: Any, X: Any, a_L: Any, q_of: Any = None) -> BatchResult:
+    """``solve_batch`` of the ACC-only controllers (Ames, no-slack): one backend call.
+
+    ``ctrl.rows_batch(X, a_L=...)`` gives ``(G, h, ...)``; the linear cost is
+    ``q_of(rows)`` (per vehicle) or ``ctrl._q`` (shared). With the cvxpy backend, which
+    has no batch call, it is one :meth:`solve` per row.
+    """
+    X = check_finite_array("X", X, (-1, 3))
+    if not hasattr(ctrl.qp, "solve_batch"):
+        return solve_each(ctrl, X, 3, a_L=a_L)
+    rows = ctrl.rows_batch(X, a_L=a_L)
+    q = q_of(rows) if q_of is not None else ctrl._q
+    sol = ctrl.qp.solve_batch(rows[0], rows[1], q)
+    return batch_result(sol, ctrl.model, X, ctrl.n_inputs, ctrl.n_goal, ctrl.n_safe)

@@ -22,9 +22,9 @@ from typing import Any
 import numpy as np
 
 from ..barriers import SpeedGoal, acc_barrier, lie
-from ..errors import ConfigError, check_choice, check_positive
+from ..errors import check_choice, check_positive
 from ..models import AccModel, AccParams
-from ._common import batch_result, check_state, make_backend, make_result
+from ._common import acc_params, acc_solve_batch, check_state, make_backend, make_result
 from .base import BatchResult, ControlResult
 
 __all__ = ["AMES_BARRIERS", "AmesCbfQp"]
@@ -56,9 +56,7 @@ class AmesCbfQp:
         solver_options: dict[str, Any] | None = None,
         backend: str = "cvxpy",
     ) -> None:
-        self.params = params if params is not None else AccParams()
-        if not isinstance(self.params, AccParams):
-            raise ConfigError(f"params must be an AccParams, got {type(self.params).__name__}")
+        self.params = acc_params(params)
         self.barrier = check_choice("barrier", barrier, AMES_BARRIERS)
         self.eps = check_positive("eps", eps)
         self.gamma = check_positive("gamma", gamma)
@@ -110,12 +108,4 @@ class AmesCbfQp:
 
     def solve_batch(self, X: Any, a_L: Any = 0.0) -> BatchResult:
         """All rows of ``X`` (N, 3); one backend call unless the backend is cvxpy."""
-        from ..errors import check_finite_array
-
-        X = check_finite_array("X", X, (-1, 3))
-        if not hasattr(self.qp, "solve_batch"):
-            from ._common import solve_each
-
-            return solve_each(self, X, 3, a_L=a_L)
-        G, h, q, _, _ = self.rows_batch(X, a_L=a_L)
-        return batch_result(self.qp.solve_batch(G, h, q), self.model, X, 1, 1, 0)
+        return acc_solve_batch(self, X, a_L, q_of=lambda rows: rows[2])

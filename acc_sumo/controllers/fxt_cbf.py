@@ -33,7 +33,15 @@ from ..barriers import ScalarFunction, SpeedGoal, acc_barrier, lie
 from ..errors import ConfigError, check_positive
 from ..fxts import fixed_time_gains
 from ..models import AccModel, AccParams, ControlAffineModel
-from ._common import batch_result, check_state, make_backend, make_result, solve_each, weight_vector
+from ._common import (
+    acc_params,
+    batch_result,
+    check_state,
+    make_backend,
+    make_result,
+    solve_each,
+    weight_vector,
+)
 from .base import BatchResult, ControlResult
 
 __all__ = ["FxtCbfQp", "GeneralFxtCbfQp"]
@@ -246,9 +254,7 @@ class FxtCbfQp(GeneralFxtCbfQp):
         solver_options: dict[str, Any] | None = None,
         backend: str = "cvxpy",
     ) -> None:
-        self.params = params if params is not None else AccParams()
-        if not isinstance(self.params, AccParams):
-            raise ConfigError(f"params must be an AccParams, got {type(self.params).__name__}")
+        self.params = acc_params(params)
         self.barrier = barrier
         bar = acc_barrier(barrier, self.params)
         w_u = 2.0 / self.params.M**2 if w_u is None else w_u

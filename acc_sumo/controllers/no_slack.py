@@ -19,10 +19,10 @@ from typing import Any
 import numpy as np
 
 from ..barriers import SpeedGoal, acc_barrier, lie
-from ..errors import ConfigError, check_positive
+from ..errors import check_positive
 from ..fxts import fixed_time_gains
 from ..models import AccModel, AccParams
-from ._common import batch_result, check_state, make_backend, make_result
+from ._common import acc_params, acc_solve_batch, check_state, make_backend, make_result
 from .base import BatchResult, ControlResult
 
 __all__ = ["NoSlackFxtQp"]
@@ -52,9 +52,7 @@ class NoSlackFxtQp:
         solver_options: dict[str, Any] | None = None,
         backend: str = "cvxpy",
     ) -> None:
-        self.params = params if params is not None else AccParams()
-        if not isinstance(self.params, AccParams):
-            raise ConfigError(f"params must be an AccParams, got {type(self.params).__name__}")
+        self.params = acc_params(params)
         self.a1, self.a2, self.g1, self.g2 = fixed_time_gains(T_ud, mu)
         self.rho = check_positive("rho", rho)
         M, um = self.params.M, self.params.u_max
@@ -65,6 +63,7 @@ class NoSlackFxtQp:
         self.safety = acc_barrier(barrier, self.params)
         self.name = f"no_slack[{barrier}]"
         self.n_goal, self.n_safe, self.n_inputs = 0, 0, 1
+        self._q = np.zeros(1)
         self.backend = backend
         self.qp = make_backend(
             backend,
@@ -101,19 +100,11 @@ class NoSlackFxtQp:
     def solve(self, x: Any, a_L: float = 0.0) -> ControlResult:
         x = check_state(x, 3)
         G, h, V, hS = self.rows_batch(x[None, :], a_L=a_L)
-        sol = self.qp.solve(G[0], h[0], np.zeros(1))
+        sol = self.qp.solve(G[0], h[0], self._q)
         return make_result(
             sol, self.model, x, 1, 0, 0, self.row_names, self.fixed_names, V[0], hS[0]
         )
 
     def solve_batch(self, X: Any, a_L: Any = 0.0) -> BatchResult:
         """All rows of ``X`` (N, 3); one backend call unless the backend is cvxpy."""
-        from ..errors import check_finite_array
-
-        X = check_finite_array("X", X, (-1, 3))
-        if not hasattr(self.qp, "solve_batch"):
-            from ._common import solve_each
-
-            return solve_each(self, X, 3, a_L=a_L)
-        G, h, _, _ = self.rows_batch(X, a_L=a_L)
-        return batch_result(self.qp.solve_batch(G, h, np.zeros(1)), self.model, X, 1, 0, 0)
+        return acc_solve_batch(self, X, a_L)
