@@ -397,7 +397,11 @@ def random_qp(draw: Any) -> dict[str, Any]:
 def test_random_qps_agree(p: dict[str, Any]) -> None:
     H, Gf, hf, G, h, q = p["H"], p["Gf"], p["hf"], p["G"], p["h"], p["q"]
     r, n = G.shape[1], G.shape[2]
-    ref = CvxpyClarabelQP(H, r, Gf, hf)
+    # the reference at tight tolerance: at the default 1e-10 an interior-point solver is
+    # only ~sqrt(tol)-accurate in z where the problem is nearly degenerate (hypothesis
+    # found a 1.4e-6 difference there, the exact answer having KKT residual < 1e-9)
+    tight = {"tol_gap_abs": 1e-13, "tol_gap_rel": 1e-13, "tol_feas": 1e-13, "tol_ktratio": 1e-10}
+    ref = CvxpyClarabelQP(H, r, Gf, hf, solver_options=tight)
     ex = ExactQP(H, r, Gf, hf)
     cb = ClarabelBatchQP(H, r, Gf, hf)
     sol = ex.solve_batch(G, h, q)
