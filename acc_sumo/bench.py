@@ -11,7 +11,8 @@ loop) and fleet size N, one run per mode, each in a fresh process (one libsumo e
 
 Vehicles: on the straight road one platoon per lane, a scripted constant-speed lead in
 front; on the ring the lanes are filled evenly (everyone follows someone). Measured, in
-one run: ``loop_us`` = wall time of the stepping loop / (N x steps) [us per vehicle-step],
+one run: ``loop_us`` = wall time of the stepping loop / vehicle-steps traced (checked to
+be N x (steps + 1): no vehicle may leave the network during a case) [us per vehicle-step],
 ``control_us`` = the part spent in the controllers (rows + QP), ``sumo_us`` = the part in
 ``simulationStep``, and the peak RSS of the process [MB]. The cvxpy path costs ~1 ms per
 vehicle-step and clarabel-batch ~50 us, so they run fewer steps (``cvxpy_budget`` and
@@ -61,12 +62,20 @@ def bench_scenario(
         if k == 0:
             continue
         if network == "bench_straight":
+            # front far enough for the whole platoon, and the road long enough that no
+            # vehicle reaches its end within the run (15 m/s x steps x dt)
+            front = 20.0 * (k + 1) + 50.0
+            if front + 15.0 * steps * dt > 19_900.0:
+                raise ConfigError(
+                    f"steps = {steps} at dt = {dt} s: the platoons would leave the 20 km "
+                    "bench_straight road; use bench_ring for long runs"
+                )
             members = ["lead", f"ego*{k}"]
             platoons.append(
                 {
                     "id": f"l{lane}",
                     "members": members,
-                    "front": 19_000.0,
+                    "front": front,
                     "gaps": 15.0,
                     "speeds": 15.0,
                     "lane": lane,
@@ -114,12 +123,20 @@ def run_case(network: str, n: int, mode: str, steps: int, dt: float = 0.1) -> di
     from .sumo.scenario import parse_scenario
 
     spec = parse_scenario(bench_scenario(network, n, mode, steps, dt))
+    import pyarrow.parquet as pq
+
     with tempfile.TemporaryDirectory(prefix="acc_sumo_bench_") as tmp:
         t0 = time.perf_counter()
         res = run_scenario(spec, tmp)
         wall = time.perf_counter() - t0
-        trace_mb = (Path(tmp) / "trace.parquet").stat().st_size / 1e6
-    vs = n * steps
+        trace = Path(tmp) / "trace.parquet"
+        trace_mb = trace.stat().st_size / 1e6
+        vs = max(1, pq.ParquetFile(trace).metadata.num_rows)  # vehicle-steps done
+    if vs != n * (steps + 1):
+        raise ConfigError(
+            f"bench case {network} N={n} {mode}: {vs} vehicle-steps traced, expected "
+            f"{n * (steps + 1)} (vehicles left or failed to depart: {res.error})"
+        )
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KB on Linux
     return {
         "network": network,
@@ -127,6 +144,7 @@ def run_case(network: str, n: int, mode: str, steps: int, dt: float = 0.1) -> di
         "mode": mode,
         "steps": steps,
         "dt": dt,
+        "vehicle_steps": vs,
         "error": res.error or "",
         "collisions": res.n_collisions,
         "wall_s": wall,
