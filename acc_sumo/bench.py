@@ -9,8 +9,11 @@ loop) and fleet size N, one run per mode, each in a fresh process (one libsumo e
   to Parquet) with every follower on the paper's QP with the RSS barrier and recovery,
   solved by that backend.
 
-Vehicles: on the straight road one platoon per lane, a scripted constant-speed lead in
-front; on the ring the lanes are filled evenly (everyone follows someone). Measured, in
+Vehicles: on the straight road one platoon per lane (30 m gaps at 15 m/s), a scripted
+constant-speed lead in front; on the ring the lanes are filled evenly at 5 m/s (everyone
+follows someone). Both start inside the RSS safe set, so the QPs are feasible (the share
+of fallback steps is reported): infeasible QPs take the backends' slow paths and would
+measure those instead. Measured, in
 one run: ``loop_us`` = wall time of the stepping loop / vehicle-steps traced (checked to
 be N x (steps + 1): no vehicle may leave the network during a case) [us per vehicle-step],
 ``control_us`` = the part spent in the controllers (rows + QP), ``sumo_us`` = the part in
@@ -64,7 +67,7 @@ def bench_scenario(
         if network == "bench_straight":
             # front far enough for the whole platoon, and the road long enough that no
             # vehicle reaches its end within the run (15 m/s x steps x dt)
-            front = 20.0 * (k + 1) + 50.0
+            front = 35.0 * (k + 1) + 50.0
             if front + 15.0 * steps * dt > 19_900.0:
                 raise ConfigError(
                     f"steps = {steps} at dt = {dt} s: the platoons would leave the 20 km "
@@ -76,7 +79,7 @@ def bench_scenario(
                     "id": f"l{lane}",
                     "members": members,
                     "front": front,
-                    "gaps": 15.0,
+                    "gaps": 30.0,  # m: inside the RSS safe set at 15 m/s (h = -7.4 m)
                     "speeds": 15.0,
                     "lane": lane,
                 }
@@ -88,7 +91,7 @@ def bench_scenario(
                     "members": [f"ego*{k}"],
                     "front": 0.0,
                     "gaps": "even",
-                    "speeds": 10.0,
+                    "speeds": 5.0,  # m/s: inside the RSS set even at 12 m spacing (N=5000)
                     "lane": lane,
                 }
             )
@@ -132,6 +135,8 @@ def run_case(network: str, n: int, mode: str, steps: int, dt: float = 0.1) -> di
         trace = Path(tmp) / "trace.parquet"
         trace_mb = trace.stat().st_size / 1e6
         vs = max(1, pq.ParquetFile(trace).metadata.num_rows)  # vehicle-steps done
+        fb = pq.read_table(trace, columns=["fallback"]).column(0).to_numpy()
+        fallback_share = float(fb.mean()) if fb.size else float("nan")
     if vs != n * (steps + 1):
         raise ConfigError(
             f"bench case {network} N={n} {mode}: {vs} vehicle-steps traced, expected "
@@ -145,6 +150,7 @@ def run_case(network: str, n: int, mode: str, steps: int, dt: float = 0.1) -> di
         "steps": steps,
         "dt": dt,
         "vehicle_steps": vs,
+        "fallback_share": fallback_share,
         "error": res.error or "",
         "collisions": res.n_collisions,
         "wall_s": wall,
