@@ -253,6 +253,8 @@ def _plot(df: pd.DataFrame, path: Path) -> None:
             ax.loglog(gm["N"], gm["loop_us"], "o-", label=f"{m} (loop)")
             if m != "sumo_acc":
                 ax.loglog(gm["N"], gm["control_us"], "x:", label=f"{m} (controller)")
+            else:
+                ax.loglog(gm["N"], gm["sumo_us"], "k--", label="SUMO alone (simulationStep)")
         ax.set(xlabel="controlled vehicles N", ylabel="us per vehicle-step", title=nw)
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7)

@@ -168,7 +168,7 @@ def _bench(args: argparse.Namespace) -> int:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
-        case = ("bench_straight", args.memory_n, "exact", args.memory_steps)
+        case = ("bench_ring", args.memory_n, "exact", args.memory_steps)
         print(f"memory: {case}", file=sys.stderr)
         with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")) as pool:
             row = pool.submit(run_case, *case).result()
