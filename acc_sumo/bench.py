@@ -17,7 +17,8 @@ measure those instead. Measured, in
 one run: ``loop_us`` = wall time of the stepping loop / vehicle-steps traced (checked to
 be N x (steps + 1): no vehicle may leave the network during a case) [us per vehicle-step],
 ``control_us`` = the part spent in the controllers (rows + QP), ``sumo_us`` = the part in
-``simulationStep``, and the peak RSS of the process [MB]. The cvxpy path costs ~1 ms per
+``simulationStep``, and the peak RSS of the process during the run [MB] (taken before the
+trace is read back for the checks). The cvxpy path costs ~1 ms per
 vehicle-step and clarabel-batch ~50 us, so they run fewer steps (``cvxpy_budget`` and
 ``batch_budget`` vehicle-steps per case; the ``steps`` column says how many); the cost
 per vehicle-step does not depend on the number of steps.
@@ -132,6 +133,7 @@ def run_case(network: str, n: int, mode: str, steps: int, dt: float = 0.1) -> di
         t0 = time.perf_counter()
         res = run_scenario(spec, tmp)
         wall = time.perf_counter() - t0
+        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KB on Linux
         trace = Path(tmp) / "trace.parquet"
         trace_mb = trace.stat().st_size / 1e6
         vs = max(1, pq.ParquetFile(trace).metadata.num_rows)  # vehicle-steps done
@@ -142,7 +144,6 @@ def run_case(network: str, n: int, mode: str, steps: int, dt: float = 0.1) -> di
             f"bench case {network} N={n} {mode}: {vs} vehicle-steps traced, expected "
             f"{n * (steps + 1)} (vehicles left or failed to depart: {res.error})"
         )
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KB on Linux
     return {
         "network": network,
         "N": n,
