@@ -430,7 +430,7 @@ def run_scenario(
     out_dir: Path | str,
     *,
     controllers: Mapping[str, Any] | None = None,
-    chunk_rows: int = 10_000,
+    chunk_rows: int = 100_000,
     quiet: bool = True,
 ) -> RunResult:
     """Run ``spec`` in SUMO; write routes, ``trace.parquet`` and ``events.csv`` to out_dir.

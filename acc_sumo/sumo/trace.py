@@ -52,9 +52,15 @@ EVENT_COLUMNS = ("time", "vehicle", "kind", "other", "value", "detail")
 
 
 class TraceWriter:
-    """Streams trace rows to a Parquet file in row groups of ``chunk_rows`` rows."""
+    """Streams trace rows to a Parquet file in row groups of ``chunk_rows`` rows.
 
-    def __init__(self, path: Path, chunk_rows: int = 10_000) -> None:
+    The Parquet writer keeps every row group's metadata (with column statistics) until the
+    footer is written, about 25 kB per row group here: with 10,000-row groups a
+    36-million-row trace grew the process by ~90 MB; 100,000-row groups (default) keep that
+    under 10 MB while the buffer holds ~15 MB.
+    """
+
+    def __init__(self, path: Path, chunk_rows: int = 100_000) -> None:
         if int(chunk_rows) < 1:
             raise ConfigError(f"chunk_rows must be an integer >= 1, got {chunk_rows!r}")
         self.path = Path(path)
