@@ -69,3 +69,15 @@ def test_exact_backend_solves_where_clarabel_fails() -> None:
 def test_unknown_backend() -> None:
     with pytest.raises(ConfigError, match="did you mean 'exact'"):
         FxtCbfQp(backend="exakt")
+
+
+@pytest.mark.parametrize("name", ["paper", "ames", "no-slack"])
+def test_small_batches_take_the_scalar_path(name: str) -> None:
+    """N <= SMALL_BATCH: one solve per vehicle, the same answers as the vectorised path."""
+    ctrl = MAKERS[name]("exact")
+    X, aL = states(12, seed=3)
+    big = ctrl.solve_batch(X, a_L=aL)
+    for i in range(0, 12, 3):
+        small = ctrl.solve_batch(X[i : i + 3], a_L=aL[i : i + 3])
+        assert list(small.status) == list(big.status[i : i + 3])
+        np.testing.assert_allclose(small.u, big.u[i : i + 3], rtol=1e-7, atol=1e-6)

@@ -94,6 +94,10 @@ def solve_each(ctrl: Any, X: np.ndarray, n_states: int, **w: Any) -> BatchResult
     return BatchResult.from_results(results, ctrl.n_goal, ctrl.n_safe)
 
 
+#: up to this many vehicles ``solve_batch`` solves one by one: measured with the exact
+#: backend, one vehicle costs ~170 us by the scalar path and ~600 us by the vectorised one
+SMALL_BATCH = 4
+
 #: QP backends a controller can use (see :mod:`acc_sumo.qp`)
 BACKENDS = ("cvxpy", "exact", "clarabel-batch")
 
@@ -181,7 +185,7 @@ def acc_solve_batch(ctrl: Any, X: Any, a_L: Any, q_of: Any = None) -> BatchResul
     has no batch call, it is one :meth:`solve` per row.
     """
     X = check_finite_array("X", X, (-1, 3))
-    if not hasattr(ctrl.qp, "solve_batch"):
+    if not hasattr(ctrl.qp, "solve_batch") or X.shape[0] <= SMALL_BATCH:
         return solve_each(ctrl, X, 3, a_L=a_L)
     rows = ctrl.rows_batch(X, a_L=a_L)
     q = q_of(rows) if q_of is not None else ctrl._q

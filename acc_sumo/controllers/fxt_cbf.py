@@ -34,6 +34,7 @@ from ..errors import ConfigError, check_positive
 from ..fxts import fixed_time_gains
 from ..models import AccModel, AccParams, ControlAffineModel
 from ._common import (
+    SMALL_BATCH,
     acc_params,
     batch_result,
     check_state,
@@ -188,13 +189,14 @@ class GeneralFxtCbfQp:
         """Solve for every row of ``X`` (N, n); ``w`` entries may be arrays (N,).
 
         With a vectorising backend (exact, clarabel-batch) this is one backend call;
-        with cvxpy it is one :meth:`solve` per row.
+        with cvxpy, or for a handful of vehicles (:data:`SMALL_BATCH`, where the fixed cost
+        of a vectorised call exceeds that of the scalar path), one :meth:`solve` per row.
         """
-        if not hasattr(self.qp, "solve_batch"):
-            return solve_each(self, X, self.model.n_states, **w)
         from ..errors import check_finite_array
 
         X = check_finite_array("X", X, (-1, self.model.n_states))
+        if not hasattr(self.qp, "solve_batch") or X.shape[0] <= SMALL_BATCH:
+            return solve_each(self, X, self.model.n_states, **w)
         G, h, _, _ = self.rows_batch(X, **w)
         sol = self.qp.solve_batch(G, h, self._q)
         return batch_result(sol, self.model, X, self.n_inputs, self.n_goal, self.n_safe)
