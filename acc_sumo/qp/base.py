@@ -71,6 +71,34 @@ class BatchQPSolution:
     def __len__(self) -> int:
         return int(self.z.shape[0])
 
+    @classmethod
+    def assemble(
+        cls,
+        z: np.ndarray,
+        status: np.ndarray,
+        active: np.ndarray,
+        mult: np.ndarray,
+        n_fixed: int,
+        H: np.ndarray,
+        q: np.ndarray,
+        t0: float,
+    ) -> BatchQPSolution:
+        """From stacked rows (fixed rows first in ``active`` and ``mult``): objective
+        ``1/2 z^T H z + q^T z`` per problem, time since ``t0`` (``time.perf_counter``)."""
+        import time
+
+        obj = 0.5 * np.einsum("ni,i,ni->n", z, H, z) + np.einsum("ni,ni->n", z, q)
+        return cls(
+            z=z,
+            status=status,
+            active_fixed=active[:, :n_fixed],
+            active_rows=active[:, n_fixed:],
+            solve_time_s=time.perf_counter() - t0,
+            objective=obj,
+            multipliers_fixed=mult[:, :n_fixed],
+            multipliers_rows=mult[:, n_fixed:],
+        )
+
     @property
     def ok(self) -> np.ndarray:
         """(N,) bool: ``status == "optimal"``."""

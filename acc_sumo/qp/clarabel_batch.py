@@ -188,17 +188,7 @@ class ClarabelBatchQP:
         z[~okm] = np.nan
         mult[~okm] = np.nan
         act[~okm] = False
-        obj = 0.5 * np.einsum("Ni,i,Ni->N", z, self.H, z) + np.einsum("Ni,Ni->N", z, qa)
-        return BatchQPSolution(
-            z=z,
-            status=status,
-            active_fixed=act[:, :mf],
-            active_rows=act[:, mf:],
-            solve_time_s=time.perf_counter() - t0,
-            objective=obj,
-            multipliers_fixed=mult[:, :mf],
-            multipliers_rows=mult[:, mf:],
-        )
+        return BatchQPSolution.assemble(z, status, act, mult, mf, self.H, qa, t0)
 
     def _stack_solve(
         self, A_blk: np.ndarray, b_blk: np.ndarray, qv: np.ndarray

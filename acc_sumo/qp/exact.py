@@ -438,17 +438,7 @@ class ExactQP:
             st, zi, mi, ai = self._solve_one(Ga[i].tolist(), ha[i].tolist(), qa[i].tolist())
             status[i] = st
             z[i], mult[i], act[i] = zi, mi, ai
-        obj = 0.5 * np.einsum("ni,i,ni->n", z, self.H, z) + np.einsum("ni,ni->n", z, qa)
-        return BatchQPSolution(
-            z=z,
-            status=status,
-            active_fixed=act[:, :mf],
-            active_rows=act[:, mf:],
-            solve_time_s=time.perf_counter() - t0,
-            objective=obj,
-            multipliers_fixed=mult[:, :mf],
-            multipliers_rows=mult[:, mf:],
-        )
+        return BatchQPSolution.assemble(z, status, act, mult, mf, self.H, qa, t0)
 
     def _batch_core(
         self, G: np.ndarray, h: np.ndarray, q: np.ndarray
