@@ -232,12 +232,8 @@ _TOP_KEYS = (
     "platoons",
     "flows",
 )
-_DRIVER_KEYS = (
-    "kind",
-    "vtype",
-    "options",
-    "params",
-    "model",
+#: keys of a driver table that only scripted (profile) kinds take
+_PROFILE_KEYS = (
     "amplitude",
     "period",
     "phase",
@@ -247,8 +243,8 @@ _DRIVER_KEYS = (
     "file",
     "time_column",
     "speed_column",
-    "desired_speed",
 )
+_DRIVER_KEYS = ("kind", "vtype", "options", "params", "model", *_PROFILE_KEYS, "desired_speed")
 _PLATOON_KEYS = ("id", "members", "front", "gaps", "speeds", "lane", "route")
 _FLOW_KEYS = ("id", "driver", "route", "period", "begin", "end", "lane", "speed")
 _PARAM_NAMES = tuple(f.name for f in fields(AccParams))
@@ -289,17 +285,7 @@ def _driver(
     profile = None
     if kind in PROFILE_KINDS:
         profile = _profile(where, kind, t, p, base_dir)
-    extra = {
-        "amplitude",
-        "period",
-        "phase",
-        "start",
-        "times",
-        "accels",
-        "file",
-        "time_column",
-        "speed_column",
-    } & set(t)
+    extra = set(_PROFILE_KEYS) & set(t)
     if extra and kind not in PROFILE_KINDS:
         raise ConfigError(
             f"{where}: keys {sorted(extra)} are for scripted kinds "
