@@ -149,7 +149,13 @@ def _run(args: argparse.Namespace) -> int:
         f"{result.name}: {result.n_steps} steps, {result.sim_time:g} s simulated in "
         f"{result.wall_time_s:.1f} s; events: {events}"
     )
-    print(f"wrote {result.trace_path} and {result.events_path}")
+    from acc_sumo.sumo.scenario import load_scenario
+    from acc_sumo.sumo.trace import write_run_metrics
+
+    metrics_path = write_run_metrics(
+        out, load_scenario(path), result.trace(), result.events(), result.error
+    )
+    print(f"wrote {result.trace_path}, {result.events_path} and {metrics_path} (units beside it)")
     if result.error is not None:
         print(f"acc-sumo: the run failed: {result.error}", file=sys.stderr)
         return 1

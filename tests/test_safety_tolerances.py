@@ -65,7 +65,8 @@ def creep(D0: float, vf0: float, horizon: float = 20.0) -> pd.DataFrame:
 
 def test_touching_at_standstill_never_ends_the_run() -> None:
     df = creep(5e-12, 1e-9)  # D: 5e-12 -> -5e-12 m (round-off contact), both at rest
-    assert df.D.min() < 0 and df.D.min() > -CONTACT_TOL_M
+    # the trace keeps D to 1e-9 m (acc_sumo.acc.schema.TRACE_DECIMALS): -5e-12 m reads -0
+    assert df.D.min() <= 0 and df.D.min() > -CONTACT_TOL_M
     assert len(df) == 2001 and not df.attrs["collided"] and not df.collided.any()
     assert df.D.iloc[-1] > 10.0  # the rest of the cycle was simulated: the lead drove off
     m = trace_metrics(df, AccParams())

@@ -59,9 +59,10 @@ def test_semi_implicit_uses_new_speeds_and_drag() -> None:
         vl_n = max(0.0, vl + 0.01 * lead(k * 0.01))
         D = D + 0.01 * (vl_n - vf_n)
         vf, vl = vf_n, vl_n
-    assert df.v_f.iloc[-1] == pytest.approx(vf, abs=1e-12)
-    assert df.v_l.iloc[-1] == pytest.approx(vl, abs=1e-12)
-    assert df.D.iloc[-1] == pytest.approx(D, abs=1e-10)
+    # the trace is rounded to 1e-9 of each unit (acc_sumo.acc.schema.TRACE_DECIMALS)
+    assert df.v_f.iloc[-1] == pytest.approx(vf, abs=6e-10)
+    assert df.v_l.iloc[-1] == pytest.approx(vl, abs=6e-10)
+    assert df.D.iloc[-1] == pytest.approx(D, abs=1e-9)
 
 
 def test_speed_clipped_and_collision_stops_run() -> None:

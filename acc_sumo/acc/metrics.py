@@ -51,8 +51,11 @@ __all__ = [
     "METRIC_UNITS",
     "SAFE_SET_TOL_M",
     "STANDSTILL_SPEED",
+    "axis_columns",
     "run_metrics",
+    "scenario_metrics",
     "summarise",
+    "summary_keys",
     "trace_metrics",
 ]
 
@@ -300,35 +303,88 @@ def run_metrics(
     return rows
 
 
-def summarise(metrics: pd.DataFrame) -> pd.DataFrame:
-    """Group ``metrics`` by scenario, controller and every non-numeric axis column.
+def scenario_metrics(
+    trace: pd.DataFrame,
+    events: pd.DataFrame,
+    spec: Any,
+    *,
+    reach_tol: float = 0.1,
+    T_ud: float = 10.0,
+) -> list[dict[str, Any]]:
+    """One metrics row per traced vehicle of a single scenario run, every driver's.
 
-    With a ``role`` column (runs with SUMO's tripinfo: ``controlled`` / ``sumo``) the
-    role is a key too. Counts (``collided``, ``touching``, ``incomplete``,
-    ``left_safe_set``, ``reached_within_T_ud``, ``arrived``) are numbers of vehicles;
-    ``failed_runs`` counts rows whose run ended in an error; ``incomplete`` counts
-    vehicles whose ``complete`` is False (rows of failed runs, which have no
-    ``complete``, are not counted).
+    The rows of :func:`run_metrics` for each driver with rows in the trace (in the order
+    of the scenario's ``[drivers]``), preceded by ``scenario``, ``network``, ``seed``,
+    ``driver`` and ``kind`` (the driver's kind): the table ``acc-sumo run SCENARIO.toml``
+    writes as ``metrics.csv``. Vehicles without a controller are measured too (a SUMO
+    ACC's ``u`` is its equivalent force ``M a + F_r(v)``; a scripted lead's ``u`` is
+    taken the same way from its commanded acceleration; a vehicle without a leader has
+    NaN gap metrics).
     """
+    present = set(trace["driver"].astype(str)) if "driver" in trace.columns else set()
+    rows: list[dict[str, Any]] = []
+    for name, d in spec.drivers.items():
+        if name not in present:
+            continue
+        head = {
+            "scenario": spec.name,
+            "network": spec.network,
+            "seed": spec.seed,
+            "driver": name,
+            "kind": d.kind,
+        }
+        for r in run_metrics(trace, events, spec, name, reach_tol=reach_tol, T_ud=T_ud):
+            rows.append({**head, **r})
+    return rows
+
+
+def summarise(metrics: pd.DataFrame) -> pd.DataFrame:
+    """Group ``metrics`` by scenario, controller and every axis column, numeric ones too.
+
+    The axis columns are those before ``vehicle`` other than ``run_id``, ``scenario``,
+    ``network``, ``controller`` and ``seed`` (an experiment's ``[[axes]]`` names, e.g.
+    ``vf0`` and ``lead``): each is a key, so that no mean mixes runs of different start
+    speeds (or of any other axis value); only the seeds are pooled. With a ``role``
+    column (runs with SUMO's tripinfo: ``controlled`` / ``sumo``) the role is a key too.
+    Counts (``collided``, ``touching``, ``incomplete``, ``left_safe_set``,
+    ``reached_within_T_ud``, ``arrived``) are numbers of vehicles; ``failed_runs`` counts
+    rows whose run ended in an error; ``incomplete`` counts vehicles whose ``complete``
+    is False (rows of failed runs, which have no ``complete``, are not counted). Rows
+    keep the order of first appearance (the runs' expansion order).
+    """
+    keys = summary_keys(metrics)
     if metrics.empty:
-        return pd.DataFrame(columns=["scenario", "controller", *SUMMARY_COLUMNS])
+        return pd.DataFrame(columns=[*keys, *SUMMARY_COLUMNS])
     m = metrics.copy()
     m["run_failed"] = m.get("run_status", pd.Series("ok", index=m.index)) == "error"
     if "complete" in m.columns:
         c = m["complete"].map({True: 1, False: 0, "True": 1, "False": 0})
         m["incomplete"] = (c == 0).astype(int)
-    spec_cols = {"run_id", "scenario", "network", "controller", "seed", "vehicle"}
-    first_metric = m.columns.get_loc("vehicle") if "vehicle" in m.columns else len(m.columns)
-    axis_cols = [c for c in m.columns[:first_metric] if c not in spec_cols]
-    keys = ["scenario", "controller"] + [
-        c for c in axis_cols if not pd.api.types.is_numeric_dtype(m[c])
-    ]
     if "role" in m.columns:  # rows with SUMO's trips: controlled vs SUMO's vehicles
         m["role"] = m["role"].fillna("")
-        keys.append("role")
     agg = {k: v for k, v in SUMMARY_COLUMNS.items() if v[0] in m.columns}
     for col in ("collided", "touching", "left_safe_set", "reached_within_T_ud", "arrived"):
         if col in m.columns:
             m[col] = m[col].astype("boolean").fillna(False).astype(int)
     out = m.groupby(keys, sort=False, dropna=False).agg(**agg).reset_index()
     return out
+
+
+#: columns of a metrics table that identify a run but are not axes (never summary keys
+#: except scenario and controller)
+RUN_KEYS = ("run_id", "scenario", "network", "controller", "seed", "vehicle")
+
+
+def axis_columns(metrics: pd.DataFrame) -> list[str]:
+    """The experiment's axis columns of a metrics table: those before ``vehicle`` that
+    are not :data:`RUN_KEYS`."""
+    cols = list(metrics.columns)
+    head = cols[: cols.index("vehicle")] if "vehicle" in cols else []
+    return [c for c in head if c not in RUN_KEYS]
+
+
+def summary_keys(metrics: pd.DataFrame) -> list[str]:
+    """The group keys of :func:`summarise`: scenario, controller, every axis column
+    (:func:`axis_columns`) and, with SUMO's trips, role."""
+    keys = ["scenario", "controller", *axis_columns(metrics)]
+    return keys + (["role"] if "role" in metrics.columns else [])

@@ -44,24 +44,31 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
+from typing import Any
+
+import numpy as np
 
 from acc_sumo.errors import ConfigError
 
 __all__ = [
     "CONTACT_TOL_M",
+    "EVENT_COLUMNS",
     "METRIC_COLUMNS",
     "METRIC_UNITS",
     "NETWORK_COLUMNS",
     "NETWORK_SUMMARY_SOURCES",
     "NUMPY_TRACE_COLUMNS",
+    "RUN_COLUMNS",
     "SAFE_SET_TOL_M",
     "STANDSTILL_SPEED",
     "SUMMARY_COLUMNS",
     "SUMO_TRACE_COLUMNS",
     "TRACE_COLUMNS",
+    "TRACE_DECIMALS",
     "TRACE_UNITS",
     "Column",
     "network_summary_unit",
+    "round_trace",
     "summary_unit",
 ]
 
@@ -78,24 +85,44 @@ SAFE_SET_TOL_M = 1e-6
 
 @dataclass(frozen=True)
 class Column:
-    """One column: its unit, dtype (one of ``float64, int64, bool, string``) and meaning."""
+    """One column: its unit, dtype (one of ``float64, int64, bool, string``) and meaning.
+
+    ``decimals``: the resolution a trace file keeps, ``10**-decimals`` of the unit (None:
+    not rounded): values are rounded half to even to that many decimals when written
+    (:func:`round_trace`), so that a time reads 40.65, not the float noise of ``k dt``
+    (40.650000000000006).
+    """
 
     unit: str
     dtype: str
     description: str
+    decimals: int | None = None
 
     def __post_init__(self) -> None:
         if self.dtype not in DTYPES:
             raise ConfigError(f"column dtype must be one of {list(DTYPES)}, got {self.dtype!r}")
+        if self.decimals is not None and (self.dtype != "float64" or not 0 <= self.decimals <= 15):
+            raise ConfigError(
+                f"decimals are for float64 columns, 0 to 15, got {self.decimals!r} "
+                f"for a {self.dtype} column"
+            )
 
 
-def _f(unit: str, description: str) -> Column:
-    return Column(unit, "float64", description)
+#: trace resolutions [decimals of the unit]: time to the microsecond (SUMO's step is a
+#: multiple of 1 ms); gaps, speeds, accelerations and the safety functions to 1e-9 of
+#: their unit, 1000 times finer than the contact and safe-set tolerances (1e-6 m), so
+#: that rounding never decides a collision or an exit; forces to the micronewton (1e-9
+#: of u_max); positions in the plane and along the lane to the micrometre
+TIME_DECIMALS, FINE_DECIMALS, FORCE_DECIMALS, POSITION_DECIMALS = 6, 9, 6, 6
+
+
+def _f(unit: str, description: str, decimals: int = FINE_DECIMALS) -> Column:
+    return Column(unit, "float64", description, decimals)
 
 
 #: every trace column (SUMO's order first, then the numpy loop's own)
 TRACE_COLUMNS: Mapping[str, Column] = MappingProxyType({
-    "time": _f("s", "scenario time t_k = k dt (0 when the vehicles are inserted)"),
+    "time": _f("s", "scenario time t_k = k dt (0 when the vehicles are inserted)", TIME_DECIMALS),
     "vehicle": Column("-", "string", "SUMO id of the traced vehicle"),
     "driver": Column("-", "string", "name of the vehicle's driver in the scenario"),
     "leader": Column("-", "string", "SUMO id of the leader ('' when none within leader_range)"),
@@ -105,7 +132,14 @@ TRACE_COLUMNS: Mapping[str, Column] = MappingProxyType({
     "a_L": _f("m/s^2", "lead acceleration handed to the controller"),
     "h_S": _f("m", "the paper's h_S = tau_d v_f + d0 - D (d0 = 0: the paper's; > 0: outside)"),
     "h_G": _f("m^2/s^2", "(v_f - v_d)^2"),
-    "u": _f("N", "QP force (NaN for vehicles SUMO drives)"),
+    "u": _f(
+        "N",
+        "force of the paper's model: the QP's for a controlled vehicle; for a SUMO-driven "
+        "vehicle (SUMO's ACC, Krauss, ...) the force the ACC model (acc_sumo.acc.model, "
+        "its driver's M and F_r) needs for the acceleration SUMO applied, "
+        "u = M a + F_r(v_f); NaN for a scripted lead",
+        FORCE_DECIMALS,
+    ),
     "a": _f(
         "m/s^2",
         "acceleration commanded, (u - F_r(v_f)) / M; the profile's a(t_k) for a scripted "
@@ -118,6 +152,14 @@ TRACE_COLUMNS: Mapping[str, Column] = MappingProxyType({
     ),
     "fallback": Column("bool", "bool", "True when u is the controller's fallback input"),
     "solve_time_s": _f("s", "the controller's reported solve time (per vehicle)"),
+    "edge": Column("-", "string", "SUMO edge the vehicle is on (':...' inside a junction)"),
+    "lane": Column("-", "string", "SUMO lane the vehicle is on (<edge>_<index>)"),
+    "lane_pos": _f(
+        "m", "front bumper's distance from the start of its lane (getLanePosition)",
+        POSITION_DECIMALS,
+    ),
+    "x": _f("m", "front bumper's x in the network's plane (getPosition)", POSITION_DECIMALS),
+    "y": _f("m", "front bumper's y in the network's plane (getPosition)", POSITION_DECIMALS),
     "D_stop": _f(
         "m",
         "distance to the stop target of a controlled vehicle (a red or yellow light, or a "
@@ -138,7 +180,8 @@ TRACE_COLUMNS: Mapping[str, Column] = MappingProxyType({
 #: columns of a SUMO trace (trace.parquet), in file order
 SUMO_TRACE_COLUMNS: tuple[str, ...] = (
     "time", "vehicle", "driver", "leader", "v_f", "v_l", "D", "a_L", "h_S", "h_G", "u", "a",
-    "delta1", "delta2", "status", "fallback", "solve_time_s", "D_stop", "obstacle",
+    "delta1", "delta2", "status", "fallback", "solve_time_s", "D_stop", "obstacle", "edge",
+    "lane", "lane_pos", "x", "y",
 )  # fmt: skip
 
 #: columns of the DataFrame returned by :func:`acc_sumo.simulate_acc`, in order
@@ -148,6 +191,20 @@ NUMPY_TRACE_COLUMNS: tuple[str, ...] = (
 )  # fmt: skip
 
 TRACE_UNITS: Mapping[str, str] = MappingProxyType({k: c.unit for k, c in TRACE_COLUMNS.items()})
+#: trace column -> decimals it is rounded to (the float columns of :data:`TRACE_COLUMNS`)
+TRACE_DECIMALS: Mapping[str, int] = MappingProxyType(
+    {k: c.decimals for k, c in TRACE_COLUMNS.items() if c.decimals is not None}
+)
+
+
+def round_trace(columns: Any) -> Any:
+    """Round the float trace columns of ``columns`` (a DataFrame or a dict of arrays), in
+    place, to :data:`TRACE_DECIMALS` (``np.round``: half to even; inf and NaN are kept).
+    Columns of other names are left alone. Returns ``columns``."""
+    for name, dec in TRACE_DECIMALS.items():
+        if name in columns:
+            columns[name] = np.round(np.asarray(columns[name], dtype=float), dec)
+    return columns
 
 
 def _m(unit: str, description: str, dtype: str = "float64") -> Column:
@@ -269,6 +326,38 @@ METRIC_COLUMNS: Mapping[str, Column] = MappingProxyType({
 })  # fmt: skip
 
 METRIC_UNITS: Mapping[str, str] = MappingProxyType({k: c.unit for k, c in METRIC_COLUMNS.items()})
+
+#: the columns of a results table that say which run (and vehicle) a row is about, and
+#: how the run ended; an experiment's axis columns come between ``seed`` and ``vehicle``
+RUN_COLUMNS: Mapping[str, Column] = MappingProxyType({
+    "run_id": _m(
+        "-", "SHA-256 (16 hex digits) of the run's resolved spec; its folder runs/<run_id>",
+        "string",
+    ),
+    "scenario": _m("-", "name of the scenario", "string"),
+    "network": _m("-", "built-in network of the scenario ('' for a scenario source)", "string"),
+    "controller": _m(
+        "-", "label of the experiment's [controllers.LABEL] that drove the measured vehicle",
+        "string",
+    ),
+    "seed": _m("-", "SUMO's random seed of the run", _I),
+    "driver": _m("-", "the scenario's driver of the vehicle ([drivers.NAME])", "string"),
+    "kind": _m("-", "that driver's kind (fxt_cbf, ames, sumo_acc, constant, csv, ...)", "string"),
+    "run_status": _m("-", "'ok', or 'error' when the run ended in an error", "string"),
+    "error": _m("-", "the error that ended the run ('' when none)", "string"),
+    "metrics_version": _m("-", "version of the metric definitions the row was measured by", _I),
+    "wall_time_s": _m("s", "wall-clock time of the whole run (differs between executions)"),
+})  # fmt: skip
+
+#: the columns of events.csv (acc_sumo.sumo.trace.EventLog)
+EVENT_COLUMNS: Mapping[str, Column] = MappingProxyType({
+    "time": _m("s", "scenario time of the event"),
+    "vehicle": _m("-", "the vehicle the event is about ('' for a run-wide event)", "string"),
+    "kind": _m("-", "what happened (collision, cut_in, safe_exit, override, ...)", "string"),
+    "other": _m("-", "the other vehicle (collision partner, new leader, ...)", "string"),
+    "value": _m("see detail", "a number of the event's kind; its unit is named in detail"),
+    "detail": _m("-", "the event's details, with the unit of value", "string"),
+})  # fmt: skip
 
 #: summary column -> (column of the metrics table it aggregates, pandas aggregation);
 #: ``run_id`` and ``run_failed`` (a run ended in an error) come with the runner's rows;

@@ -26,6 +26,11 @@ to D = -5e-14 m behind a stopped lead) is not a collision and never ends the run
 metrics count it as "touching at standstill" when both speeds are below
 :data:`~acc_sumo.acc.schema.STANDSTILL_SPEED`.
 
+The rows are rounded as a SUMO trace is (:func:`acc_sumo.acc.schema.round_trace`: time
+to 1 us, speeds, gaps, accelerations and h_S to 1e-9 of their unit, u to 1 uN), after
+the run: the loop integrates the unrounded state, so rounding changes no step, and a
+trace of either loop reads ``time`` 40.65, not 40.650000000000006.
+
 Bounded work: the run has ``round(horizon / dt)`` steps, at most :data:`MAX_STEPS`
 (:func:`check_steps`; ConfigError beyond).
 """
@@ -40,7 +45,7 @@ import numpy as np
 import pandas as pd
 
 from acc_sumo.acc.model import AccParams
-from acc_sumo.acc.schema import CONTACT_TOL_M, NUMPY_TRACE_COLUMNS
+from acc_sumo.acc.schema import CONTACT_TOL_M, NUMPY_TRACE_COLUMNS, round_trace
 from acc_sumo.errors import ConfigError, SimulationError, check_choice, check_positive, check_range
 
 __all__ = ["MAX_STEPS", "NUMPY_TRACE_COLUMNS", "check_steps", "simulate_acc"]
@@ -172,6 +177,7 @@ def simulate_acc(
             D = D + dt * (vl_new - vf_new)
         vf, vl = vf_new, vl_new
     df = pd.DataFrame.from_records(rows, columns=list(NUMPY_TRACE_COLUMNS))
+    round_trace(df)  # the trace files' resolution (the state above is integrated unrounded)
     df.attrs["controller"] = getattr(controller, "name", type(controller).__name__)
     df.attrs["collided"] = bool(math.isfinite(collision_time))
     df.attrs["collision_time"] = collision_time

@@ -10,7 +10,10 @@ Output folder layout (``DIR``)::
                          no wall-clock numbers, so the same experiment gives the same file
     timings.csv          the wall-clock numbers per run and vehicle (solve-time percentiles,
                          run wall time), which differ from one execution to the next
-    summary.csv          group-by of metrics.csv (see :func:`acc_sumo.metrics.summarise`)
+    summary.csv          metrics.csv grouped by controller and every axis, numeric ones too
+                         (:func:`acc_sumo.acc.metrics.summarise`): no mean mixes axis values
+    *.units.csv          beside every CSV above: column, unit, description
+                         (:mod:`acc_sumo.acc.units`)
     network.csv          runs with SUMO's tripinfo: one row per run and role (throughput,
                          travel times, energy, safety; :func:`acc_sumo.sumo.outputs.run_totals`)
     network_summary.csv  network.csv grouped by controller, every axis (numeric ones too,
@@ -57,7 +60,8 @@ from acc_sumo.acc.metrics import (
     vehicle_event_metrics,
 )
 from acc_sumo.acc.schema import METRIC_COLUMNS
-from acc_sumo.batch.experiment import ExperimentSpec, RunSpec, expand
+from acc_sumo.acc.units import axis_column, write_units
+from acc_sumo.batch.experiment import Axis, ExperimentSpec, RunSpec, expand
 from acc_sumo.batch.supervise import (
     Interrupted,
     Interrupts,
@@ -459,7 +463,7 @@ def run_experiment(
                 _dask(todo, out, n_workers, spec, bar.tick, scheduler, intr)
         finally:
             bar.close()
-        metrics = collect(out, runs, spec.reach_tol, spec.T_ud)
+        metrics = collect(out, runs, spec.reach_tol, spec.T_ud, axes=spec.axes)
         if intr.stop.is_set():
             n_done = sum((runs_dir / r.run_id / "metrics.csv").is_file() for r in runs)
             raise Interrupted(
@@ -527,14 +531,22 @@ def _remeasure(
 
 
 def collect(
-    out: Path, runs: Iterable[RunSpec], reach_tol: float = 0.1, T_ud: float = 10.0
+    out: Path,
+    runs: Iterable[RunSpec],
+    reach_tol: float = 0.1,
+    T_ud: float = 10.0,
+    *,
+    axes: Sequence[Axis] = (),
 ) -> pd.DataFrame:
     """Concatenate finished runs' metrics (in expansion order); write metrics/summary CSV.
 
     A run measured by an older version of :mod:`acc_sumo.metrics` is measured again from
     its trace and events (``METRICS_VERSION``), so that every row obeys the same
-    definitions; nothing is simulated again.
+    definitions; nothing is simulated again. Every table written gets its units sidecar
+    (``metrics.units.csv``, ...: :mod:`acc_sumo.acc.units`); ``axes`` (the experiment's)
+    describe the axis columns.
     """
+    runs = list(runs)
     frames, network = [], []
     for r in runs:
         path = out / "runs" / r.run_id / "metrics.csv"
@@ -548,17 +560,32 @@ def collect(
     both = _in_table_order(pd.concat(frames, ignore_index=True) if frames else pd.DataFrame())
     timing = [c for c in TIMING_COLUMNS if c in both.columns]
     keys = [c for c in ("run_id", "controller", "vehicle") if c in both.columns]
-    atomic_write_csv(both[keys + timing], out / "timings.csv")
+    ax = _axis_units(runs, axes)
+    tables = [(both[keys + timing], "timings")]
     metrics = both.drop(columns=timing)
-    atomic_write_csv(metrics, out / "metrics.csv")
-    atomic_write_csv(summarise(metrics), out / "summary.csv")
+    summary = summarise(metrics)
+    tables += [(metrics, "metrics"), (summary, "summary")]
     if network:
         from acc_sumo.sumo.outputs import summarise_network
 
         net = pd.concat(network, ignore_index=True)
-        atomic_write_csv(net, out / "network.csv")
-        atomic_write_csv(summarise_network(net), out / "network_summary.csv")
+        tables += [(net, "network"), (summarise_network(net), "network_summary")]
+    for df, kind in tables:
+        atomic_write_csv(df, out / f"{kind}.csv")
+        write_units(out / f"{kind}.csv", df.columns, kind, ax)
+    if (out / "runs.csv").is_file():
+        write_units(out / "runs.csv", pd.read_csv(out / "runs.csv", nrows=0).columns, "runs", ax)
     return metrics
+
+
+def _axis_units(runs: Sequence[RunSpec], axes: Sequence[Axis]) -> dict[str, tuple[str, str]]:
+    """Axis column -> (unit, description): from the experiment's axes (their paths into
+    the scenario), else a bare "experiment axis" for the axis names the runs carry."""
+    out = {a.name: axis_column(a.path, a.values) for a in axes}
+    for r in runs:
+        for name in r.axes:
+            out.setdefault(name, ("", f"experiment axis {name!r} (its path was not given)"))
+    return out
 
 
 def _in_table_order(df: pd.DataFrame) -> pd.DataFrame:

@@ -539,6 +539,11 @@ class SumoBridge:
         get = _fast("getLanePosition")
         return np.array(self._many("vehicle.getLanePosition", get, ids), dtype=float)
 
+    def xy(self, ids: Sequence[str]) -> np.ndarray:
+        """Front-bumper positions (x, y) [m] of ``ids`` in the network's plane, (n, 2)."""
+        got = self._many("vehicle.getPosition", _fast("getPosition"), ids)
+        return np.array(got, dtype=float).reshape(len(got), 2)
+
     def lane_ids(self, ids: Sequence[str]) -> list[str]:
         """Current lane ids of ``ids``."""
         return [str(x) for x in self._many("vehicle.getLaneID", _fast("getLaneID"), ids)]

@@ -14,6 +14,7 @@ from typing import Any
 
 from acc_sumo.errors import ConfigError, check_choice, check_range
 from acc_sumo.io import check_keys
+from acc_sumo.sumo.profiles import departure_speed
 from acc_sumo.sumo.spec import (
     FLOW_LANE_WORDS,
     FLOW_SPEED_WORDS,
@@ -78,6 +79,11 @@ def parse_platoon(
     gaps_raw = t.get("gaps", 20.0)
     gaps = None if gaps_raw == "even" else _floats(f"{where} gaps [m]", gaps_raw, n - 1)
     speeds = _floats(f"{where} speeds [m/s]", t.get("speeds", 0.0), n)
+    speeds = tuple(  # a csv lead departs at its cycle's v(0)
+        departure_speed(f"{where} speeds [m/s] member {i} ({m})", drivers[m].profile, v,
+                        "speeds" in t)
+        for i, (m, v) in enumerate(zip(members, speeds, strict=True))
+    )  # fmt: skip
     for i, (m, v) in enumerate(zip(members, speeds, strict=True)):
         if v > max_speed[m]:
             raise ConfigError(

@@ -399,6 +399,13 @@ class _Loop:
         return True
 
     def _record(self, obs: Observation, out: ControlOutput, a: np.ndarray) -> None:
+        ids, u, six = obs.ids, out.u, obs.roster.sumo
+        if six.size:  # SUMO-driven: the ACC model's force for SUMO's a, u = M a + F_r(v_f)
+            u = u.copy()
+            for i in six.tolist():
+                p = self.infos[ids[i]].driver.params
+                u[i] = p.M * a[i] + p.drag(obs.v_f[i])
+        xy = self.sim.xy(ids)
         self.tw.append(
             obs.t,
             obs.ids,
@@ -412,13 +419,17 @@ class _Loop:
             a_L=obs.a_L,
             h_S=obs.h_S,
             h_G=obs.h_G,
-            u=out.u,
+            u=u,
             a=a,
             delta1=out.delta1,
             delta2=out.delta2,
             solve_time_s=out.solve_time_s,
             D_stop=np.where(np.isfinite(obs.D_stop), obs.D_stop, np.nan),
             obstacle=out.obstacle if out.obstacle is not None else [""] * len(obs.ids),
+            lane=self.sim.lane_ids(ids),
+            lane_pos=self.sim.lane_positions(ids),
+            x=xy[:, 0],
+            y=xy[:, 1],
         )
 
 

@@ -40,9 +40,18 @@ import numpy as np
 
 from acc_sumo.errors import ConfigError, check_choice, check_positive, check_range
 
-__all__ = ["PROFILE_KINDS", "LeadProfile", "read_drive_cycle"]
+__all__ = [
+    "PROFILE_KINDS",
+    "START_SPEED_TOL",
+    "LeadProfile",
+    "default_horizon",
+    "departure_speed",
+    "read_drive_cycle",
+]
 
 PROFILE_KINDS = ("constant", "sinusoid", "piecewise", "csv")
+#: [m/s] a csv lead's platoon speed may differ from its cycle's v(0) by this much
+START_SPEED_TOL = 1e-6
 
 
 class _Table:
@@ -222,6 +231,12 @@ class LeadProfile:
             return None
         return float(self._table.interp(0.0))
 
+    @property
+    def cycle_length(self) -> float | None:
+        """The time of the cycle's last sample [s] (csv only; None for the other kinds):
+        the default horizon of a scenario with a csv lead (:func:`default_horizon`)."""
+        return float(self.times[-1]) if self.kind == "csv" else None
+
     def as_function(self, dt: float) -> Callable[[float], float]:
         """``t -> a(t)`` at step ``dt`` [s], e.g. ``simulate_acc(..., lead_accel=...)``."""
         dt = check_positive("dt [s]", dt)
@@ -248,3 +263,33 @@ def read_drive_cycle(
             except (TypeError, ValueError) as err:
                 raise ConfigError(f"{p.name} line {n}: not a number: {row}") from err
     return tuple(times), tuple(speeds)
+
+
+def departure_speed(where: str, profile: LeadProfile | None, speed: float, given: bool) -> float:
+    """The departure speed [m/s] of a platoon member driven by ``profile``.
+
+    A csv lead starts at its cycle's ``v(0)`` (:meth:`LeadProfile.speed0`): that is its
+    departure speed when the platoon gives no ``speeds`` (``given`` False); a speed the
+    platoon gives must equal it (within :data:`START_SPEED_TOL`), else ConfigError: the
+    lead would drive the cycle's changes of speed on top of the wrong start. For every
+    other member ``speed`` is returned as it is."""
+    v0 = profile.speed0() if profile is not None else None
+    if v0 is None:
+        return speed
+    if not given:
+        return v0
+    if abs(speed - v0) > START_SPEED_TOL:
+        raise ConfigError(
+            f"{where}: a csv lead departs at {speed!r} m/s but its drive cycle starts at "
+            f"v(0) = {v0!r} m/s; give speeds equal to the cycle's v(0) for it, or leave "
+            "speeds out (a csv lead then departs at v(0), the other members at 0)"
+        )
+    return speed
+
+
+def default_horizon(profiles: Sequence[LeadProfile | None]) -> float | None:
+    """The horizon [s] of a scenario that gives none: the longest drive cycle among
+    ``profiles`` (its last sample time, :attr:`LeadProfile.cycle_length`); None when
+    there is no csv profile."""
+    lengths = [p.cycle_length for p in profiles if p is not None and p.cycle_length is not None]
+    return max(lengths) if lengths else None

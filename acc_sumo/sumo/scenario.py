@@ -6,7 +6,7 @@ A scenario file (see ``experiments/straight_agreement.toml`` for a complete exam
     name = "ring_waves"
     network = "ring"            # straight | ring | highway (or a source: see below)
     step_length = 0.1           # s, > 0
-    horizon = 600.0             # s, > 0
+    horizon = 600.0             # s, > 0 (default with a csv lead: its cycle's length)
     seed = 1                    # SUMO's random seed
     leader_range = 300.0        # m: a leader farther away counts as no leader
     record = "platoons"         # trace every platoon member, or only "followers"
@@ -126,7 +126,7 @@ from acc_sumo.sumo.demand import parse_flow, parse_platoon
 from acc_sumo.sumo.membership import ControlSpec, check_reachable, parse_control
 from acc_sumo.sumo.networks import NETWORKS, net_path
 from acc_sumo.sumo.outputs import OutputSpec, parse_outputs
-from acc_sumo.sumo.profiles import PROFILE_KINDS, LeadProfile, read_drive_cycle
+from acc_sumo.sumo.profiles import PROFILE_KINDS, LeadProfile, default_horizon, read_drive_cycle
 from acc_sumo.sumo.sources import SOURCE_KEYS, SourceSpec, demand_vtypes, net_edges, parse_source
 from acc_sumo.sumo.spec import (
     DRIVER_KINDS,
@@ -316,7 +316,7 @@ def parse_scenario(data: Mapping[str, Any], base_dir: Path | str = ".") -> Scena
     source = parse_source(data, Path(base_dir))
     begin = 0.0
     if source is None:
-        for key in ("network", "step_length", "horizon"):
+        for key in ("network", "step_length"):
             if key not in data:
                 raise ConfigError(f"scenario needs {key!r} (or a source: sumocfg, or net)")
         if "begin" in data:
@@ -325,7 +325,8 @@ def parse_scenario(data: Mapping[str, Any], base_dir: Path | str = ".") -> Scena
             )
         network = check_choice("network", data["network"], NETWORKS)
         dt = check_step_length("step_length [s]", data["step_length"])
-        horizon = check_positive("horizon [s]", data["horizon"])
+        # without one: the longest drive cycle of a csv lead (checked below)
+        horizon = check_positive("horizon [s]", data["horizon"]) if "horizon" in data else None
     else:
         network = ""
         if "step_length" not in data and source.step_length is None:
@@ -343,9 +344,6 @@ def parse_scenario(data: Mapping[str, Any], base_dir: Path | str = ".") -> Scena
             )
         else:
             raise ConfigError("scenario needs 'horizon' (or an <end> in the sumocfg)")
-    if horizon < dt:
-        raise ConfigError(f"horizon [s] must be >= step_length = {dt}, got {horizon}")
-    check_steps(horizon, dt, "horizon / step_length")
     seed = check_int("seed", data.get("seed", 0), 0, MAX_SEED)
     leader_range = check_range(
         "leader_range [m]", data.get("leader_range", 500.0), 0.0, MAX_LEADER_RANGE, low_open=True
@@ -363,6 +361,16 @@ def parse_scenario(data: Mapping[str, Any], base_dir: Path | str = ".") -> Scena
         str(n): _driver(str(n), require_table(f"[drivers.{n}]", t), params, Path(base_dir), vtypes)
         for n, t in require_table("[drivers]", data.get("drivers", {})).items()
     }
+    if horizon is None:
+        horizon = default_horizon([d.profile for d in drivers.values()])
+        if horizon is None:
+            raise ConfigError(
+                "scenario needs 'horizon' (or a csv lead: its cycle's length is the default; "
+                "or a source: sumocfg, or net)"
+            )
+    if horizon < dt:
+        raise ConfigError(f"horizon [s] must be >= step_length = {dt}, got {horizon}")
+    check_steps(horizon, dt, "horizon / step_length")
     max_speed = {
         n: float({**vtypes[d.vtype], **d.model}.get("maxSpeed", DEFAULT_VTYPE["maxSpeed"]))
         for n, d in drivers.items()

@@ -5,9 +5,21 @@ The trace has one row per step and traced vehicle, with the columns
 :data:`acc_sumo.acc.schema.TRACE_COLUMNS`, the table the numpy loop
 (:func:`acc_sumo.simulate_acc`) uses too, and :data:`TRACE_SCHEMA` (the Parquet schema)
 is built from it. ``time`` [s] is the scenario time ``t_k = k dt`` (0 at insertion);
-``leader`` is "" and ``D`` inf when there is no leader within ``leader_range``; ``u`` is
-NaN and ``status`` "sumo" for SUMO-driven vehicles, whose ``a`` is the acceleration SUMO
-applied over the previous step.
+``leader`` is "" and ``D`` inf when there is no leader within ``leader_range``. For
+SUMO-driven vehicles (``status`` "sumo") ``a`` is the acceleration SUMO applied over the
+previous step and ``u`` the force the paper's ACC model needs for it, ``u = M a +
+F_r(v_f)`` (M and F_r of the vehicle's driver, :class:`acc_sumo.acc.model.AccParams`),
+so that their input and their energy ``sum u^2 dt`` are those of the same model as the
+controllers'; ``u`` is NaN for scripted leads. Each row carries where the vehicle is:
+``edge``, ``lane``, ``lane_pos`` (front bumper along the lane) and ``x``, ``y`` (front
+bumper in the network's plane), enough for a space-time diagram.
+
+Values are rounded to the resolution of :data:`acc_sumo.acc.schema.TRACE_DECIMALS` when
+written (time to 1 us, gaps and speeds to 1e-9 of their unit, forces to 1 uN, positions to
+1 um: :func:`acc_sumo.acc.schema.round_trace`), not stored with the float noise of
+``k dt`` (40.650000000000006). The Parquet schema carries each column's unit and
+description as field metadata (``unit``, ``description``), and the file's metadata the
+name of the table they come from.
 
 Rows are buffered and written as a Parquet row group every ``chunk_rows`` rows, so
 memory stays flat however long the run. Events (``events.csv``): time [s], vehicle,
@@ -26,17 +38,47 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from acc_sumo.acc.schema import SUMO_TRACE_COLUMNS, TRACE_COLUMNS
+from acc_sumo.acc.schema import EVENT_COLUMNS as EVENT_TABLE
+from acc_sumo.acc.schema import SUMO_TRACE_COLUMNS, TRACE_COLUMNS, round_trace
 from acc_sumo.errors import ConfigError
 
-__all__ = ["EVENT_COLUMNS", "TRACE_SCHEMA", "EventLog", "TraceWriter", "read_trace"]
+__all__ = [
+    "EVENT_COLUMNS",
+    "TRACE_SCHEMA",
+    "EventLog",
+    "TraceWriter",
+    "edges_of",
+    "read_events",
+    "read_trace",
+    "trace_units",
+    "write_run_metrics",
+]
 
 _ARROW = {"float64": pa.float64(), "int64": pa.int64(), "bool": pa.bool_(), "string": pa.string()}
-#: the Parquet schema of trace.parquet (from :data:`acc_sumo.acc.schema.TRACE_COLUMNS`)
-TRACE_SCHEMA = pa.schema([(n, _ARROW[TRACE_COLUMNS[n].dtype]) for n in SUMO_TRACE_COLUMNS])
+
+
+def _field(name: str) -> pa.Field:
+    c = TRACE_COLUMNS[name]
+    meta = {"unit": c.unit, "description": c.description}
+    return pa.field(name, _ARROW[c.dtype], metadata=meta)
+
+
+#: the Parquet schema of trace.parquet (from :data:`acc_sumo.acc.schema.TRACE_COLUMNS`,
+#: with each column's unit and description as field metadata)
+TRACE_SCHEMA = pa.schema(
+    [_field(n) for n in SUMO_TRACE_COLUMNS],
+    metadata={"acc_sumo.units": "acc_sumo.acc.schema.TRACE_COLUMNS"},
+)
 _FLOAT_COLS = [f.name for f in TRACE_SCHEMA if f.type == pa.float64() and f.name != "time"]
-_OPTIONAL_FLOATS = ("D_stop",)  # NaN when not given
-EVENT_COLUMNS = ("time", "vehicle", "kind", "other", "value", "detail")
+#: NaN when not given (no stop target; no position read)
+_OPTIONAL_FLOATS = ("D_stop", "lane_pos", "x", "y")
+EVENT_COLUMNS = tuple(EVENT_TABLE)
+
+
+def edges_of(lanes: list[str]) -> list[str]:
+    """The edge of each lane id: SUMO names a lane ``<edge>_<index>`` (internal lanes
+    ``:<junction>_<k>_<index>`` too, on internal edge ``:<junction>_<k>``); "" stays ""."""
+    return [ln.rpartition("_")[0] for ln in lanes]
 
 
 class TraceWriter:
@@ -67,10 +109,12 @@ class TraceWriter:
         status: list[str],
         fallback: np.ndarray,
         obstacle: list[str] | None = None,
+        lane: list[str] | None = None,
         **floats: np.ndarray,
     ) -> None:
-        """Add one step's rows (every array has one entry per vehicle; ``obstacle``
-        defaults to "" for every row)."""
+        """Add one step's rows (every array has one entry per vehicle; ``obstacle`` and
+        ``lane`` default to "" for every row, the position floats to NaN; ``edge`` is
+        the lane's edge)."""
         n = len(vehicle)
         if n == 0:
             return
@@ -79,6 +123,7 @@ class TraceWriter:
         missing = set(_FLOAT_COLS) - set(floats)
         if missing:
             raise ConfigError(f"trace rows miss columns {sorted(missing)}")
+        lanes = lane if lane is not None else [""] * n
         cols = {
             "time": np.full(n, time),
             "vehicle": vehicle,
@@ -87,6 +132,8 @@ class TraceWriter:
             "status": status,
             "fallback": np.asarray(fallback, bool),
             "obstacle": obstacle if obstacle is not None else [""] * n,
+            "lane": lanes,
+            "edge": edges_of(lanes),
         }
         cols.update({k: np.asarray(floats[k], dtype=float) for k in _FLOAT_COLS})
         self._buf.append(cols)
@@ -95,16 +142,18 @@ class TraceWriter:
             self.flush()
 
     def flush(self) -> None:
-        """Write the buffered rows as one row group."""
+        """Write the buffered rows as one row group (floats rounded: :func:`round_trace`)."""
         if not self._buf or self._writer is None:
             return
-        arrays = []
+        cols: dict[str, Any] = {}
         for f in TRACE_SCHEMA:
             parts = [b[f.name] for b in self._buf]
             if f.type == pa.string():
-                arrays.append(pa.array([s for p in parts for s in p], type=f.type))
+                cols[f.name] = [s for p in parts for s in p]
             else:
-                arrays.append(pa.array(np.concatenate(parts), type=f.type))
+                cols[f.name] = np.concatenate(parts)
+        round_trace(cols)
+        arrays = [pa.array(cols[f.name], type=f.type) for f in TRACE_SCHEMA]
         self._writer.write_table(pa.Table.from_arrays(arrays, schema=TRACE_SCHEMA))
         self.n_rows += self._n_buf
         self._buf, self._n_buf = [], 0
@@ -165,6 +214,12 @@ def read_trace(path: Path | str) -> pd.DataFrame:
     return pq.read_table(str(path)).to_pandas()
 
 
+def trace_units(path: Path | str) -> dict[str, str]:
+    """Column -> unit, as stored in the Parquet schema of the trace at ``path``."""
+    schema = pq.read_schema(str(path))
+    return {f.name: (f.metadata or {}).get(b"unit", b"").decode() for f in schema}
+
+
 def read_events(path: Path | str) -> pd.DataFrame:
     """The events as a DataFrame (columns :data:`EVENT_COLUMNS`)."""
     return pd.read_csv(
@@ -173,3 +228,36 @@ def read_events(path: Path | str) -> pd.DataFrame:
         na_values={"value": ["nan"]},
         dtype={"vehicle": str, "other": str, "kind": str, "detail": str},
     )
+
+
+def write_run_metrics(
+    out_dir: Path | str,
+    spec: Any,
+    trace: pd.DataFrame,
+    events: pd.DataFrame,
+    error: str | None = None,
+) -> Path:
+    """Write ``out_dir/metrics.csv`` of a single scenario run: one row per traced vehicle
+    (:func:`acc_sumo.acc.metrics.scenario_metrics`: every driver's vehicles, with
+    ``driver`` and ``kind``), then ``run_status`` ("ok" / "error"), ``error`` and
+    ``metrics_version`` as in an experiment's metrics.csv; and the units sidecars
+    ``metrics.units.csv`` and ``events.units.csv`` (:mod:`acc_sumo.acc.units`).
+    ``spec`` is the run's ScenarioSpec. Returns the path of metrics.csv."""
+    from acc_sumo.acc.metrics import METRICS_VERSION, scenario_metrics
+    from acc_sumo.acc.units import write_units
+    from acc_sumo.io import atomic_write_csv
+
+    status = {
+        "run_status": "ok" if error is None else "error",
+        "error": error or "",
+        "metrics_version": METRICS_VERSION,
+    }
+    rows = [{**r, **status} for r in scenario_metrics(trace, events, spec)]
+    head = ["scenario", "network", "seed", "driver", "kind", "vehicle"]
+    df = pd.DataFrame(rows) if rows else pd.DataFrame(columns=[*head, *status])
+    out = Path(out_dir)
+    target = out / "metrics.csv"
+    atomic_write_csv(df, target)
+    write_units(target, df.columns, "metrics")
+    write_units(out / "events.csv", EVENT_COLUMNS, "events")
+    return target
