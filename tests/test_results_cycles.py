@@ -84,7 +84,7 @@ def test_csv_lead_drives_the_cycle_in_sumo(tmp_path: Path) -> None:
     from acc_sumo.sumo.loop import run_scenario
 
     _cycle(tmp_path)
-    spec = parse_scenario(_scenario(), tmp_path)
+    spec = parse_scenario({**_scenario(), "horizon": 30.0}, tmp_path)  # the speed alone
     r = run_scenario(spec, tmp_path / "out")
     assert r.ok, r.error
     lead = r.trace().query("vehicle == 'p.0'")
@@ -92,3 +92,13 @@ def test_csv_lead_drives_the_cycle_in_sumo(tmp_path: Path) -> None:
     # the cycle's speed at every step: v(t_k) = interp (a(t_k) = (v(t_k + dt) - v(t_k)) / dt)
     np.testing.assert_allclose(lead.v_f, np.interp(t, TIMES, SPEEDS), atol=1e-6)
     assert lead.v_f.iloc[0] == 5.0 and t[-1] == pytest.approx(30.0)
+
+
+def test_the_example_scenario_starts_at_v0_and_runs_the_whole_cycle() -> None:
+    from acc_sumo.sumo.scenario import load_scenario
+
+    root = Path(__file__).resolve().parents[1]
+    spec = load_scenario(root / "experiments" / "cycle_lead.toml")
+    udds = np.loadtxt(root / "experiments" / "cycles" / "udds.csv", delimiter=",", skiprows=1)
+    assert spec.horizon == udds[-1, 0] == 1369.0
+    assert spec.platoons[0].speeds[0] == udds[0, 1]
