@@ -17,6 +17,12 @@ tripinfo (:mod:`acc_sumo.sumo.outputs`); :data:`NETWORK_COLUMNS` are the per-run
 aggregates of network.csv and :func:`network_summary_unit` the units of
 network_summary.csv.
 
+:data:`RUN_COLUMNS` are the columns that say which run a results row is about (run_id,
+scenario, controller, seed, ...) and :data:`EVENT_COLUMNS` those of events.csv; with the
+tables above they give every CSV its units sidecar (:mod:`acc_sumo.acc.units`). Each
+float trace column has a resolution (``Column.decimals``), to which
+:func:`round_trace` rounds the traces of both loops.
+
 Units are SI (``-`` for a dimensionless number, a label or an id; ``count``, ``bool``).
 dtypes are ``float64``, ``int64``, ``bool`` and ``string``.
 
