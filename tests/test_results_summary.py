@@ -104,6 +104,9 @@ def _fake_runs(out: Path) -> tuple[ExperimentSpec, pd.DataFrame]:
         }  # fmt: skip
         df = pd.DataFrame([row])
         df.to_csv(d / "metrics.csv", index=False)
+        net = {**r.columns(), "role": "all", "n_trips": 2, "n_arrived": 1,
+               "travel_time_mean_s": float(rng.uniform(50, 60)), "fuel_mg_per_km": 70.0}
+        pd.DataFrame([net]).to_csv(d / "network.csv", index=False)  # fmt: skip
         frames.append(df)
     pd.DataFrame([r.columns() for r in runs]).to_csv(out / "runs.csv", index=False)
     return spec, pd.concat(frames, ignore_index=True)
@@ -113,7 +116,7 @@ def test_collect_writes_a_units_sidecar_beside_every_csv(tmp_path: Path) -> None
     spec, written = _fake_runs(tmp_path)
     metrics = collect(tmp_path, expand(spec), axes=spec.axes)
     assert len(metrics) == len(written) == 8
-    for name in ("metrics", "summary", "timings", "runs"):
+    for name in ("metrics", "summary", "timings", "runs", "network", "network_summary"):
         table = pd.read_csv(tmp_path / f"{name}.csv")
         side = pd.read_csv(tmp_path / f"{name}.units.csv", keep_default_na=False)
         assert list(side.columns) == ["column", "unit", "description"]
@@ -126,6 +129,9 @@ def test_collect_writes_a_units_sidecar_beside_every_csv(tmp_path: Path) -> None
     assert side.loc["lead", "unit"] == "-"
     assert side.loc["reach_time_s_mean", "unit"] == "s"
     assert side.loc["collided", "unit"] == "count"
+    ns = pd.read_csv(tmp_path / "network_summary.units.csv").set_index("column")
+    assert ns.loc["travel_time_mean_s_mean", "unit"] == "s" and ns.loc["vf0", "unit"] == "m/s"
+    assert ns.loc["fuel_mg_per_km_std", "unit"] == "mg/km"
     summary = pd.read_csv(tmp_path / "summary.csv")
     assert {"vf0", "lead"} <= set(summary.columns) and len(summary) == 8
     mside = pd.read_csv(tmp_path / "metrics.units.csv", keep_default_na=False).set_index("column")
