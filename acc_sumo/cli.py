@@ -171,10 +171,14 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from acc_sumo.batch.report import write_report
+    from acc_sumo.studies.reports import write_folder_report
 
-    html_path, md_path = write_report(Path(args.dir))
-    print(f"wrote {html_path} and {md_path}")
+    overlay = getattr(args, "overlay", None)
+    kind, written = write_folder_report(Path(args.dir), overlay=overlay)
+    print(f"{args.dir}: {kind} folder; wrote {', '.join(str(p) for p in written)}")
+    if not any(p.name == "report.png" for p in written):
+        print("acc-sumo: no Chromium on PATH: report.png (a screenshot) not written",
+              file=sys.stderr)
     return 0
 
 

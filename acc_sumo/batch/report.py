@@ -1,273 +1,77 @@
-"""Reports built from an experiment's output folder only (nothing is rerun).
+"""Reports of an ACC output folder, built from its files only (nothing is rerun).
 
-``write_report(DIR)`` reads ``DIR/metrics.csv``, ``DIR/summary.csv``, ``DIR/runs.csv``,
-``DIR/spec.toml`` and the traces in ``DIR/runs/*/trace.parquet`` and writes
+``write_report(DIR)`` reads an experiment's, ``acc-sumo demo``'s or a single scenario
+run's folder (:func:`acc_sumo.batch.report_data.load_folder` says which files each has)
+and writes
 
-- ``DIR/report.html``: self-contained (figures embedded as PNG data URIs);
+- ``DIR/report.html``: self-contained (figures embedded as PNG data URIs); every table
+  in a horizontal scroll container, so that the page is never wider than the window;
 - ``DIR/report.md`` with the figures in ``DIR/figures/*.png``.
 
-Contents: the comparison table (exactly the numbers of ``summary.csv``, printed with 6
-significant digits), the network table (``network_summary.csv``, when the runs wrote
-SUMO's tripinfo: throughput, travel time, energy and safety per axis value and role),
-figures of speed, ``h_S`` and ``u`` over time (one panel per controller, one line per
-value of the first numeric axis, one figure set per value of each other axis; a line
-ends with a red x where the vehicle collided), energy per controller, and a section that
-states, from the measured numbers (of the controlled vehicles), where the paper's claims
-reproduce and where they do not.
+Contents, first screen first: the run count and the vehicle parameters of the runs
+(resolved from each run's own scenario: v_d, tau_d, u_max, M); a compact table per
+controller (counts and extremes, units in the headers, :mod:`.report_tables`); the reach
+time of v_d per controller and start speed (the fastest collision-free run in bold);
+the paper's claims, only those about controllers the folder holds, each judged from
+like-for-like runs (:mod:`.report_claims`); the input chattering near v_d, measured;
+then the figures (:mod:`.report_figures`), each with a sentence: every controller at
+one start (the paper's v_f(0) = 18 m/s when the experiment has it, else the median
+start, or ``overlay``), speed, gap, h_S (symmetric-log axis), input, slacks, energy;
+the full ``summary.csv`` (6 significant digits, the CSV's numbers), the network table
+(``network_summary.csv``, when the runs wrote SUMO's tripinfo) and the failed runs.
 """
 
 from __future__ import annotations
 
 import base64
 import html
-import io
-import math
 import re
 from pathlib import Path
-from typing import Any
 
-import numpy as np
 import pandas as pd
 
-from acc_sumo.errors import ConfigError
-from acc_sumo.io import load_toml
+from acc_sumo.batch.report_claims import chattering, claims, paper_roles
+from acc_sumo.batch.report_data import ReportData, load_folder
+from acc_sumo.batch.report_figures import (
+    Figure,
+    energy_figure,
+    overlay_figure,
+    overlay_start,
+    time_figures,
+)
+from acc_sumo.batch.report_tables import (
+    compact_table,
+    fmt,
+    measured,
+    reach_table,
+    table_html,
+    table_md,
+)
+from acc_sumo.io import atomic_write_text
 
-__all__ = ["fmt", "write_report"]
+__all__ = ["CLAIMS_TITLE", "fmt", "write_report"]
 
-
-def fmt(x: Any) -> str:
-    """How a table cell is printed: numbers with 6 significant digits, the rest as text."""
-    if isinstance(x, (bool, np.bool_)):
-        return str(bool(x))
-    if isinstance(x, (int, np.integer)):
-        return str(int(x))
-    if isinstance(x, (float, np.floating)):
-        return "nan" if math.isnan(x) else f"{float(x):.6g}"
-    return str(x)
-
-
-def _png(fig: Any) -> bytes:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=90, bbox_inches="tight")
-    return buf.getvalue()
-
-
-def _load_traces(out: Path, runs: pd.DataFrame, driver: str) -> pd.DataFrame:
-    frames = []
-    cols = ["time", "vehicle", "driver", "v_f", "v_l", "D", "h_S", "u", "a"]
-    for run_id in runs["run_id"]:
-        path = out / "runs" / str(run_id) / "trace.parquet"
-        if not path.is_file():
-            continue
-        df = pd.read_parquet(path, columns=cols)
-        df = df[df["driver"] == driver].copy()
-        df["run_id"] = run_id
-        frames.append(df)
-    if not frames:
-        return pd.DataFrame(columns=[*cols, "run_id"])
-    return pd.concat(frames, ignore_index=True)
-
-
-def _time_figures(
-    tr: pd.DataFrame, runs: pd.DataFrame, v_d: float, title: str
-) -> list[tuple[str, bytes]]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    ctrls = list(dict.fromkeys(runs["controller"]))
-    axis_cols = [
-        c for c in runs.columns if c not in ("run_id", "scenario", "network", "controller", "seed")
-    ]
-    num = [c for c in axis_cols if pd.api.types.is_numeric_dtype(runs[c])]
-    colour_by = num[0] if num else None
-    merged = tr.merge(runs, on="run_id")
-    figs = []
-    for qty, label in (
-        ("v_f", "speed v_f [m/s]"),
-        ("h_S", "h_S = tau_d v_f - D [m]"),
-        ("u", "input u [N]"),
-    ):
-        ncol = min(4, len(ctrls))
-        nrow = math.ceil(len(ctrls) / ncol)
-        fig, axes = plt.subplots(
-            nrow,
-            ncol,
-            figsize=(4 * ncol, 2.8 * nrow),
-            squeeze=False,
-            sharex=True,
-            sharey=qty != "u",
-        )
-        vals = sorted(merged[colour_by].unique()) if colour_by else [None]
-        cmap = plt.get_cmap("viridis", max(len(vals), 2))
-        for i, ctrl in enumerate(ctrls):
-            ax = axes[i // ncol][i % ncol]
-            sub = merged[merged["controller"] == ctrl]
-            for j, v in enumerate(vals):
-                s = sub if v is None else sub[sub[colour_by] == v]
-                for _, g in s.groupby(["run_id", "vehicle"]):
-                    hit = np.flatnonzero(g["D"].to_numpy(float) <= 0.0)
-                    if hit.size:  # SUMO lets cars overlap after contact: stop the line there
-                        g = g.iloc[: hit[0] + 1]
-                    y = g[qty].to_numpy(float)
-                    if qty == "u" and np.all(np.isnan(y)):
-                        continue
-                    ax.plot(g["time"], y, color=cmap(j), lw=0.9)
-                    if hit.size:
-                        ax.plot(g["time"].iloc[-1], y[-1], "x", color="r", ms=6)
-            if qty == "v_f":
-                ax.axhline(v_d, color="k", ls=":", lw=1)
-                lead = sub.drop_duplicates("time")
-                ax.plot(lead["time"], lead["v_l"], color="r", ls=":", lw=1)
-            if qty == "h_S":
-                ax.axhline(0.0, color="r", lw=0.8)
-            ax.set_title(ctrl, fontsize=9)
-            ax.grid(alpha=0.3)
-        for k in range(len(ctrls), nrow * ncol):
-            axes[k // ncol][k % ncol].set_visible(False)
-        fig.supxlabel("time [s]")
-        fig.supylabel(label)
-        suffix = f" (colour: {colour_by} from {vals[0]} to {vals[-1]})" if colour_by else ""
-        fig.suptitle(f"{title}: {label}{suffix}", fontsize=10)
-        figs.append((f"{qty}", _png(fig)))
-        plt.close(fig)
-    return figs
-
-
-def _energy_figure(metrics: pd.DataFrame, keys: list[str]) -> bytes:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    pivot = (
-        metrics.groupby(["controller", *keys], sort=False)["energy_a2"].mean().unstack(keys)
-        if keys
-        else metrics.groupby("controller", sort=False)["energy_a2"].mean()
-    )
-    fig, ax = plt.subplots(figsize=(9, 3.5))
-    pivot.plot.bar(ax=ax)
-    ax.set_ylabel("mean integral of (u/M)^2 dt [m^2/s^3]")
-    ax.set_title("Energy per controller (mean over runs; runs end at a collision)")
-    ax.grid(alpha=0.3, axis="y")
-    plt.setp(ax.get_xticklabels(), rotation=30, ha="right")
-    data = _png(fig)
-    plt.close(fig)
-    return data
-
-
-def _claims(summary: pd.DataFrame) -> list[tuple[str, str, str]]:
-    """(claim, measurement, verdict) rows computed from summary.csv."""
-    out: list[tuple[str, str, str]] = []
-    by = summary.groupby("controller", sort=False).sum(numeric_only=True)
-
-    def has(c: str) -> bool:
-        return c in by.index
-
-    if has("paper"):
-        r: dict[Any, Any] = by.loc["paper"].to_dict()
-        worst = summary.loc[summary.controller == "paper", "max_h_S"].max()
-        safe = r["collided"] == 0 and r["left_safe_set"] == 0
-        out.append(
-            (
-                "The paper's QP (QP gen, headway barrier, free slacks) keeps the follower in the "
-                "safe set h_S <= 0.",
-                f"{int(r['left_safe_set'])} of {int(r['vehicles'])} vehicles left the safe set, "
-                f"{int(r['collided'])} collided (max h_S {worst:.3g} m).",
-                "reproduces" if safe else "does not reproduce",
-            )
-        )
-        reached = r["reached_within_T_ud"]
-        out.append(
-            (
-                "The paper's QP reaches v_d within the user-defined time T_ud.",
-                f"{int(reached)} of {int(r['vehicles'])} vehicles reached |v_f - v_d| < tol "
-                "within T_ud.",
-                "reproduces"
-                if reached == r["vehicles"]
-                else "partly"
-                if reached
-                else "does not reproduce",
-            )
-        )
-    for lb in ("paper+optimal+recovery", "paper+rss+recovery"):
-        if has(lb):
-            r = by.loc[lb].to_dict()
-            out.append(
-                (
-                    f"Safe variant {lb} (this project, not in the paper) avoids collisions.",
-                    f"{int(r['collided'])} collisions, {int(r['left_safe_set'])} of "
-                    f"{int(r['vehicles'])} vehicles left h_S <= 0, {int(r['reached_within_T_ud'])} "
-                    "reached v_d within T_ud.",
-                    "holds" if r["collided"] == 0 else "fails",
-                )
-            )
-    ames = [c for c in by.index if c.startswith("ames")]
-    if "time_near_v_d_s_mean" in summary.columns and ames:
-        t = summary.groupby("controller", sort=False)["time_near_v_d_s_mean"].mean()
-        ours = [c for c in ("paper", "paper+optimal+recovery") if c in t.index]
-        best_ames = max(float(t[a]) for a in ames)
-        text = ", ".join(f"{c} {t[c]:.2f} s" for c in ours)
-        text += f"; best Ames barrier {best_ames:.2f} s (mean time with |v_f - v_d| < tol)"
-        verdict = (
-            "reproduces"
-            if ours and all(t[c] > best_ames for c in ours)
-            else ("partly" if any(t[c] > best_ames for c in ours) else "does not reproduce")
-        )
-        out.append(
-            (
-                "The paper's QP tracks v_d for longer than Ames et al.'s optimal and "
-                "conservative CBFs before departing from it for safety.",
-                text
-                + (
-                    "; the faithful QP stays at v_d by not braking for the lead at all"
-                    if "paper" in ours
-                    else ""
-                ),
-                verdict,
-            )
-        )
-    if has("paper") and ames:
-        e_p = summary[summary.controller == "paper"]["energy_a2_mean"].mean()
-        e_a = summary[summary.controller.isin(ames)]["energy_a2_mean"].mean()
-        out.append(
-            (
-                "The paper's QP uses more control effort than Ames et al.'s CBF-QPs.",
-                f"mean energy: paper {e_p:.3g}, Ames (all barriers) {e_a:.3g} m^2/s^3 "
-                "(the paper's runs stop at their collision).",
-                "reproduces" if e_p > e_a else "does not reproduce",
-            )
-        )
-    if has("no-slack"):
-        r = by.loc["no-slack"].to_dict()
-        out.append(
-            (
-                "Without slack the fixed-time QP can be infeasible under input bounds.",
-                f"{int(r['infeasible_steps'])} infeasible steps in {int(r['runs'])} runs.",
-                "reproduces" if r["infeasible_steps"] > 0 else "does not reproduce",
-            )
-        )
-    return out
-
-
-def _table_html(df: pd.DataFrame) -> str:
-    head = "".join(f"<th>{html.escape(str(c))}</th>" for c in df.columns)
-    body = "".join(
-        "<tr>" + "".join(f"<td>{html.escape(fmt(v))}</td>" for v in row) + "</tr>"
-        for row in df.itertuples(index=False)
-    )
-    return f'<table class="summary"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>'
-
-
-def _md(text: str) -> str:
-    return str(text).replace("|", "\\|")
-
-
-def _table_md(df: pd.DataFrame) -> str:
-    lines = ["| " + " | ".join(map(str, df.columns)) + " |", "|" + "---|" * len(df.columns)]
-    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in df.itertuples(index=False)]
-    return "\n".join(lines)
+CLAIMS_TITLE = "Where the measurement agrees with the paper and where it does not"
+_NETWORK_TITLE = "Network results per controller, axis value and role (network_summary.csv)"
+_NETWORK_TEXT = (
+    "From SUMO's tripinfo and emission outputs: per run and role (controlled vehicles, "
+    "SUMO's vehicles, all), then the mean and the sample standard deviation (_std) over "
+    "the seeds; travel and time-loss means over arrived trips, energy per km driven."
+)
+_CHATTER_TEXT = (
+    "Input chattering near v_d. The goal row of the paper's QP for V = (v_f - v_d)^2 has "
+    "L_g V = 2 (v_f - v_d) / M: while v_f < v_d it bounds u from below (holding u near "
+    "F_r(v_d), the force that keeps the speed), once v_f > v_d from above, and then "
+    "nothing holds u up: the minimum-input cost takes it down for one step, the speed "
+    "error turns negative and the row pulls the speed back. Measured in these traces:"
+)
+_CSS = (
+    "body{font-family:sans-serif;max-width:1360px;margin:auto;padding:0 12px}"
+    "table{border-collapse:collapse;font-size:12px}td,th{border:1px solid #ccc;"
+    "padding:2px 6px;white-space:nowrap}th{background:#f3f3f3}.scroll{overflow-x:auto;"
+    "max-width:100%}img{max-width:100%;height:auto}figure{margin:12px 0}"
+    "figcaption{font-size:13px;color:#333;max-width:1100px}details{margin:8px 0}"
+)
 
 
 def _safe_name(text: str) -> str:
@@ -275,120 +79,139 @@ def _safe_name(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9._+-]", "_", text).strip(".") or "figure"
 
 
-_NETWORK_TITLE = "Network results per controller, axis value and role (network_summary.csv)"
-_NETWORK_TEXT = (
-    "From SUMO's tripinfo and emission outputs: per run and role (controlled vehicles, "
-    "SUMO's vehicles, all), then the mean and the sample standard deviation (_std) over "
-    "the seeds; travel and time-loss means over arrived trips, energy per km driven."
-)
+def _params_text(data: ReportData) -> str:
+    """The vehicle parameters of the runs, each value once (several: an axis sets it)."""
+    ps = list(data.params.values())
+
+    def vals(f: str, unit: str) -> str:
+        v = sorted({round(float(getattr(p, f)), 9) for p in ps})
+        return f"{f} = {', '.join(f'{x:g}' for x in v)} {unit}".rstrip()
+
+    parts = [vals("v_d", "m/s"), vals("tau_d", "s"), vals("d0", "m"), vals("M", "kg"),
+             f"u_max = {', '.join(sorted({f'{p.u_max:.0f}' for p in ps}))} N"]  # fmt: skip
+    sc = data.spec.get("scenario", data.spec)
+    if "step_length" in sc:
+        parts.append(f"dt = {sc['step_length']:g} s, horizon {sc.get('horizon', '?')} s")
+    return "Vehicle parameters of the runs (from their resolved scenarios): " + "; ".join(parts)
 
 
-def write_report(out_dir: Path | str, *, v_d: float = 22.0) -> tuple[Path, Path]:
-    """Write ``report.html`` and ``report.md`` for the experiment in ``out_dir``."""
-    out = Path(out_dir)
-    for name in ("metrics.csv", "summary.csv", "runs.csv"):
-        if not (out / name).is_file():
-            raise ConfigError(f"{out} has no {name}: run the experiment first")
-    metrics = pd.read_csv(out / "metrics.csv")
-    summary = pd.read_csv(out / "summary.csv")
-    runs = pd.read_csv(out / "runs.csv")
-    spec: dict[str, Any] = {}
-    if (out / "spec.toml").is_file():
-        spec = load_toml(out / "spec.toml", "resolved spec")
-    title = str(spec.get("name", out.name))
-    driver = str(spec.get("controlled", "ego"))
-    traces = _load_traces(out, runs, driver)
-    axis_cols = [
-        c for c in runs.columns if c not in ("run_id", "scenario", "network", "controller", "seed")
-    ]
-    cat = [c for c in axis_cols if not pd.api.types.is_numeric_dtype(runs[c])]
-    figures: list[tuple[str, str, bytes]] = []
-    groups = [((), runs)] if not cat else list(runs.groupby(cat, sort=False))
-    if traces.empty:  # every run failed: no time figures, the tables say why
-        groups = []
+def _figures(data: ReportData, overlay: float | None) -> list[tuple[str, str, str, bytes]]:
+    """(heading, file name, caption, png) of every figure."""
+    out: list[tuple[str, str, str, bytes]] = []
+    if data.traces.empty:  # every run failed: no time figures, the tables say why
+        groups: list[tuple[object, pd.DataFrame]] = []
+    else:
+        cat = data.categorical_axes
+        groups = [((), data.runs)] if not cat else list(data.runs.groupby(cat, sort=False))
+    start = overlay_start(data, overlay)
     for key, grp in groups:
         kt = key if isinstance(key, tuple) else (key,)
-        tag = ", ".join(f"{c} = {v}" for c, v in zip(cat, kt, strict=True))
-        sub_tr = traces[traces["run_id"].isin(grp["run_id"])]
-        for qty, png in _time_figures(
-            sub_tr, grp, v_d, f"{title}{' [' + tag + ']' if tag else ''}"
-        ):
-            fname = _safe_name(f"{qty}{'_' + '_'.join(map(str, kt)) if tag else ''}") + ".png"
-            figures.append((f"{qty} over time{' (' + tag + ')' if tag else ''}", fname, png))
-    if "energy_a2" in metrics.columns and not metrics.empty:
-        figures.append(("energy per controller", "energy.png", _energy_figure(metrics, cat)))
+        tag = ", ".join(f"{c} = {v}" for c, v in zip(data.categorical_axes, kt, strict=True))
+        title = f"{data.title}{' [' + tag + ']' if tag else ''}"
+        suffix = "_" + "_".join(map(str, kt)) if tag else ""
+        figs: list[Figure] = []
+        ov = overlay_figure(data, grp, start, title)
+        if ov is not None:
+            figs.append(ov)
+        figs += time_figures(data, grp, title)
+        for name, cap, png in figs:
+            head = ("every controller at one start" if name == "overlay"
+                    else f"{name} over time") + (f" ({tag})" if tag else "")  # fmt: skip
+            out.append((head, _safe_name(name + suffix) + ".png", cap, png))
+    en = energy_figure(data)
+    if en is not None:
+        out.append(("energy per run", "energy.png", en[1], en[2]))
+    return out
+
+
+def write_report(out_dir: Path | str, *, overlay: float | None = None) -> tuple[Path, Path]:
+    """Write ``report.html`` and ``report.md`` for the ACC output folder ``out_dir``.
+
+    ``overlay``: the value of the first numeric axis (e.g. v_f(0) [m/s]) at which every
+    controller is drawn in one figure (default: 18 m/s when present, else the median).
+    """
+    out = Path(out_dir)
+    data = load_folder(out)
+    figures = _figures(data, overlay)
     fig_dir = out / "figures"
     fig_dir.mkdir(exist_ok=True)
-    for _, fname, png in figures:
+    for _, fname, _, png in figures:
         (fig_dir / fname).write_bytes(png)
-    own = summary[summary["role"] == "controlled"] if "role" in summary.columns else summary
-    claims = _claims(own) if "max_h_S" in own.columns and len(own) else []
-    network = (
-        pd.read_csv(out / "network_summary.csv")
-        if (out / "network_summary.csv").is_file()
-        else None
-    )
-    failed = (
-        metrics[metrics.get("run_status", pd.Series(dtype=str)) == "error"]
-        if "run_status" in metrics.columns
-        else metrics.iloc[0:0]
-    )
-    desc = html.escape(str(spec.get("description", "")))
-    parts = [
-        "<!DOCTYPE html><html><head><meta charset='utf-8'>",
-        f"<title>acc_sumo report: {html.escape(title)}</title>",
-        "<style>body{font-family:sans-serif;max-width:1300px;margin:auto}"
-        "table{border-collapse:collapse;font-size:12px}td,th{border:1px solid #ccc;"
-        "padding:2px 6px}img{max-width:100%}</style></head><body>",
-        f"<h1>{html.escape(title)}</h1><p>{desc}</p>",
-        f"<p>{len(runs)} runs, {len(metrics)} measured vehicles, {len(failed)} failed runs."
-        " Built from the files in this folder only.</p>",
-        "<h2>Where the measurement agrees with the paper and where it does not</h2>",
-        "<table class='claims'><tr><th>claim</th><th>measured</th><th>verdict</th></tr>",
-        *[
-            f"<tr><td>{html.escape(c)}</td><td>{html.escape(m)}</td><td><b>{v}</b></td></tr>"
-            for c, m, v in claims
-        ],
-        "</table>",
-        "<h2>Comparison table (summary.csv)</h2>",
-        _table_html(summary),
-    ]
-    if network is not None:
-        parts += [f"<h2>{_NETWORK_TITLE}</h2><p>{_NETWORK_TEXT}</p>", _table_html(network)]
-    md = [
-        f"# {title}",
-        "",
-        str(spec.get("description", "")),
-        "",
-        f"{len(runs)} runs, {len(metrics)} measured vehicles, {len(failed)} failed runs.",
-        "",
-        "## Where the measurement agrees with the paper and where it does not",
-        "",
-        "| claim | measured | verdict |",
-        "|---|---|---|",
-        *[f"| {_md(c)} | {_md(m)} | **{v}** |" for c, m, v in claims],
-        "",
-        "## Comparison table (summary.csv)",
-        "",
-        _table_md(summary),
-        "",
-    ]
-    if network is not None:
-        md += [f"## {_NETWORK_TITLE}", "", _NETWORK_TEXT, "", _table_md(network), ""]
-    for caption, fname, png in figures:
+    rows = measured(data)
+    failed = (data.metrics[data.metrics["run_status"] == "error"]
+              if "run_status" in data.metrics.columns else data.metrics.iloc[0:0])  # fmt: skip
+    n_runs = len(data.runs)
+    intro = [f"{n_runs} runs, {len(rows)} measured vehicles, {failed['run_id'].nunique()} "
+             "failed runs. Built from the files in this folder only.", _params_text(data),
+             *data.notes]  # fmt: skip
+    compact = compact_table(data)
+    reach, bold = reach_table(data)
+    found = claims(data)
+    roles = paper_roles(data)
+    chatter = chattering(data)
+    sections: list[tuple[str, str, str]] = []  # (title, html body, markdown body)
+    sections.append(("At a glance: safety and speed per controller",
+                     "<p>Counts are vehicles (pooled over the starts); max h_S > 0 means the "
+                     "safe set was left.</p>" + table_html(compact, "compact"),
+                     table_md(compact)))  # fmt: skip
+    if len(reach):
+        txt = ("Reach time of v_d [s] (first |v_f - v_d| < tol) per start; bold: the fastest "
+               "run without a collision at that start; 'never': not within the horizon.")
+        sections.append(("Which controller reaches v_d fastest from each start",
+                         f"<p>{txt}</p>" + table_html(reach, "reach", bold=bold),
+                         txt + "\n\n" + table_md(reach)))  # fmt: skip
+    if found:
+        hd = "<tr><th>claim</th><th>measured</th><th>verdict</th></tr>"
+        body = "".join(f"<tr><td>{html.escape(c)}</td><td>{html.escape(m)}</td>"
+                       f"<td><b>{html.escape(v)}</b></td></tr>" for c, m, v in found)
+        md_claims = "| claim | measured | verdict |\n|---|---|---|\n" + "\n".join(
+            "| " + " | ".join(x.replace("|", "\\|") for x in (c, m)) + f" | **{v}** |"
+            for c, m, v in found)
+        note = ("Comparisons use runs at the same start (axis values and seed) in which "
+                "neither controller collided; collided runs are counted, not averaged. "
+                "Paper configurations found (preset = label here): "
+                + ", ".join(f"{k} = {v}" for k, v in roles.items()) + ".")
+        sections.append((CLAIMS_TITLE, f"<p>{html.escape(note)}</p><div class='scroll'>"
+                         f"<table class='claims'>{hd}{body}</table></div>",
+                         note + "\n\n" + md_claims))
+    if chatter:
+        items = "".join(f"<li>{html.escape(s)}</li>" for s in chatter)
+        sections.append(("Input chattering near v_d", f"<p>{_CHATTER_TEXT}</p><ul>{items}</ul>",
+                         _CHATTER_TEXT + "\n\n" + "\n".join(f"- {s}" for s in chatter)))
+    for head, fname, cap, png in figures:
         b64 = base64.b64encode(png).decode()
-        parts.append(
-            f"<h2>{html.escape(caption)}</h2><img alt='{html.escape(caption)}' "
-            f"src='data:image/png;base64,{b64}'>"
-        )
-        md += [f"## {caption}", "", f"![{caption}](figures/{fname})", ""]
+        sections.append((head, f"<figure><img alt='{html.escape(head)}' src='data:image/png;"
+                         f"base64,{b64}'><figcaption>{html.escape(cap)}</figcaption></figure>",
+                         f"![{head}](figures/{fname})\n\n{cap}"))  # fmt: skip
+    if data.summary is not None:
+        sections.append(("Comparison table (summary.csv, every column)",
+                         "<details><summary>all columns, 6 significant digits</summary>"
+                         + table_html(data.summary, "summary", raw=True) + "</details>",
+                         table_md(data.summary, raw=True)))  # fmt: skip
+    if data.network is not None:
+        sections.append((_NETWORK_TITLE, f"<p>{_NETWORK_TEXT}</p>"
+                         + table_html(data.network, "network"),
+                         _NETWORK_TEXT + "\n\n" + table_md(data.network)))  # fmt: skip
     if len(failed):
-        parts.append(
-            "<h2>Failed runs</h2>" + _table_html(failed[["run_id", "controller", "error"]])
-        )
-        md += ["## Failed runs", "", _table_md(failed[["run_id", "controller", "error"]]), ""]
-    parts.append("</body></html>")
+        cols = [c for c in ("run_id", "controller", "error") if c in failed.columns]
+        sections.append(("Failed runs", table_html(failed[cols], "failed"),
+                         table_md(failed[cols])))  # fmt: skip
+    if not found:
+        why = ("The paper's claims are about its QP and the no-slack baseline; neither has "
+               "measured runs in this folder: no claims section.")
+        intro.append(why)
+    page = [
+        "<!DOCTYPE html><html><head><meta charset='utf-8'>",
+        f"<title>acc_sumo report: {html.escape(data.title)}</title>",
+        f"<style>{_CSS}</style></head><body>",
+        f"<h1>{html.escape(data.title)}</h1><p>{html.escape(data.description)}</p>",
+        *[f"<p>{html.escape(s)}</p>" for s in intro],
+        *[f"<h2>{html.escape(t)}</h2>{b}" for t, b, _ in sections],
+        "</body></html>",
+    ]
+    md = [f"# {data.title}", "", data.description, "", *[s + "\n" for s in intro]]
+    md += [f"## {t}\n\n{m}\n" for t, _, m in sections]
     html_path, md_path = out / "report.html", out / "report.md"
-    html_path.write_text("\n".join(parts))
-    md_path.write_text("\n".join(md))
+    atomic_write_text(html_path, "\n".join(page))
+    atomic_write_text(md_path, "\n".join(md))
     return html_path, md_path
