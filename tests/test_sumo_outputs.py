@@ -280,7 +280,9 @@ def test_penetration_axis_share_zero_is_the_baseline(grid: Path, tmp_path: Path)
         ("rss", "sumo"), ("rss", "controlled"), ("ames", "sumo"), ("ames", "controlled")
     }
     assert {"travel_time_s_mean", "fuel_mg_mean", "arrived"} <= set(summary.columns)
-    assert set(summary.columns[3:]) <= set(SUMMARY_COLUMNS)
+    # every axis is a key, the share too: no mean pools shares
+    assert list(summary.columns[:4]) == ["scenario", "controller", "share", "role"]
+    assert set(summary.columns[4:]) <= set(SUMMARY_COLUMNS)
     net = pd.read_csv(out / "network.csv")
     assert set(net.columns) - set(runs.columns) == set(NETWORK_COLUMNS)
     ns = pd.read_csv(out / "network_summary.csv")
