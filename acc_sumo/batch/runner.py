@@ -41,7 +41,6 @@ import multiprocessing as mp
 import os
 import shutil
 import sys
-import time
 import traceback
 import uuid
 from collections.abc import Callable, Iterable, Sequence
@@ -61,6 +60,7 @@ from acc_sumo.acc.metrics import (
 )
 from acc_sumo.acc.schema import METRIC_COLUMNS
 from acc_sumo.acc.units import axis_column, write_units
+from acc_sumo.batch.console import Progress
 from acc_sumo.batch.experiment import Axis, ExperimentSpec, RunSpec, expand
 from acc_sumo.batch.supervise import (
     Interrupted,
@@ -220,36 +220,6 @@ def _failed(run_dir: Path) -> bool:
     except (OSError, ValueError, pd.errors.ParserError):
         return True
     return bool((status != "ok").any())
-
-
-class _Progress:
-    def __init__(self, total: int, enabled: bool) -> None:
-        self.total, self.enabled, self.done, self.t0 = total, enabled, 0, time.perf_counter()
-        self.failed = 0
-        self.skipped = 0
-
-    def tick(self, status: str) -> None:
-        self.done += 1
-        self.failed += status == "error"
-        if not self.enabled:
-            return
-        el = time.perf_counter() - self.t0
-        new = self.done - self.skipped
-        eta = el / max(new, 1) * (self.total - self.done)
-        width = 30
-        fill = int(width * self.done / max(self.total, 1))
-        bar = "#" * fill + "-" * (width - fill)
-        print(
-            f"\r[{bar}] {self.done}/{self.total} runs, {self.failed} failed, "
-            f"{el:5.0f} s elapsed, eta {eta:5.0f} s",
-            end="",
-            file=sys.stderr,
-            flush=True,
-        )
-
-    def close(self) -> None:
-        if self.enabled:
-            print(file=sys.stderr)
 
 
 def _local(
@@ -448,17 +418,17 @@ def run_experiment(
         for r in retry:  # failed before: run again
             _discard(runs_dir / r.run_id)
         todo = [r for r in runs if not (runs_dir / r.run_id / "metrics.csv").is_file()]
-        bar = _Progress(len(runs), progress)
-        bar.done = bar.skipped = len(runs) - len(todo)
-        if progress and (bar.done or retry):
+        width = min(n_workers, max(len(todo), 1)) if executor == "local" else n_workers
+        if progress and (len(todo) < len(runs) or retry):
             print(
-                f"{bar.done} of {len(runs)} runs already finished (same hash): skipped; "
-                f"{len(retry)} failed runs retried",
+                f"{len(runs) - len(todo)} of {len(runs)} runs already finished (same hash): "
+                f"skipped; {len(retry)} failed runs retried",
                 file=sys.stderr,
             )
+        bar = Progress(len(runs), done=len(runs) - len(todo), workers=width, enabled=progress)
         try:
             if executor == "local":
-                _local(todo, out, min(n_workers, max(len(todo), 1)), spec, bar.tick, intr, pools)
+                _local(todo, out, width, spec, bar.tick, intr, pools)
             else:
                 _dask(todo, out, n_workers, spec, bar.tick, scheduler, intr)
         finally:

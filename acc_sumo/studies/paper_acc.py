@@ -18,8 +18,6 @@ over processes without pickling solvers.
 from __future__ import annotations
 
 import os
-import sys
-import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
@@ -29,6 +27,7 @@ import pandas as pd
 from acc_sumo.acc.metrics import trace_metrics
 from acc_sumo.acc.model import AccParams
 from acc_sumo.acc.simulate import simulate_acc
+from acc_sumo.batch.console import Progress
 from acc_sumo.controllers.registry import PAPER_CONTROLLERS, named_controller
 from acc_sumo.errors import check_choice, check_range
 
@@ -87,18 +86,10 @@ def run_paper_study(
     n_workers = workers if workers is not None else min(len(jobs), os.cpu_count() or 1)
     rows: list[dict[str, Any]] = []
     traces: list[pd.DataFrame] = []
-    t0 = time.perf_counter()
+    bar = Progress(len(jobs), workers=n_workers, enabled=progress)
 
     def tick(i: int) -> None:
-        if progress:
-            el = time.perf_counter() - t0
-            eta = el / i * (len(jobs) - i)
-            print(
-                f"\r  runs {i}/{len(jobs)}  elapsed {el:5.0f} s  eta {eta:5.0f} s",
-                end="",
-                file=sys.stderr,
-                flush=True,
-            )
+        bar.tick("ok")
 
     if n_workers <= 1:
         for i, job in enumerate(jobs, 1):
@@ -112,8 +103,7 @@ def run_paper_study(
                 rows.append(r)
                 traces.append(d)
                 tick(i)
-    if progress:
-        print(file=sys.stderr)
+    bar.close()
     return pd.DataFrame(rows), pd.concat(traces, ignore_index=True)
 
 
