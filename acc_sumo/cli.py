@@ -404,9 +404,19 @@ def build_parser() -> argparse.ArgumentParser:
         sub,
         "report",
         "write report.html and report.md for a results folder",
-        "Reads only the folder's files (metrics.csv, traces, ...): nothing is simulated.",
+        "Reads only the folder's files (metrics.csv, traces, ...): nothing is simulated.\n"
+        "With Chromium on PATH also report.png, a screenshot of the page.",
     )
     rep.add_argument("dir", metavar="DIR", help="a folder written by acc-sumo run or demo")
+    rep.add_argument(
+        "--overlay",
+        type=float,
+        default=None,
+        metavar="V",
+        help="the value of the first numeric axis (e.g. v_f(0) [m/s]) at which one figure "
+        "overlays every controller (default: 18 m/s for a start-speed axis that has it, "
+        "else the median value)",
+    )
     rep.set_defaults(func=_report)
     b = _command(
         sub,

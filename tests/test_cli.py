@@ -80,6 +80,12 @@ def test_every_command_and_option_has_plain_help(capsys) -> None:
     assert "examples:" in top and "Garg, Arabi and Panagou" in top
 
 
+def test_report_overlay_start_reaches_the_command() -> None:
+    args = build_parser().parse_args(["report", "somewhere", "--overlay", "18"])
+    assert args.overlay == 18.0 and args.dir == "somewhere"
+    assert build_parser().parse_args(["report", "somewhere"]).overlay is None
+
+
 def test_version_comes_from_the_package_metadata(capsys) -> None:
     with pytest.raises(SystemExit) as exit_:
         main(["--version"])
