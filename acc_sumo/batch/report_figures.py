@@ -233,8 +233,9 @@ def overlay_figure(data: ReportData, runs: pd.DataFrame, start: float | None,
     fig.supxlabel("time [s]", fontsize=9)
     h, lb = axes[0][0].get_legend_handles_labels()
     seen = dict(zip(lb, h, strict=True))
-    fig.legend(seen.values(), seen.keys(), loc="outside upper right", ncol=min(4, len(seen)),
-               fontsize=8, frameon=False)  # fmt: skip
+    if seen:  # nothing drawn in the first panel (e.g. no traced rows): no legend
+        fig.legend(seen.values(), seen.keys(), loc="outside upper right",
+                   ncol=min(4, len(seen)), fontsize=8, frameon=False)  # fmt: skip
     where = f" at {axis_label(data, num[0])} = {start:g}" if start is not None and num else ""
     fig.suptitle(f"{title}: every controller{where}", fontsize=10)
     cap = (f"All controllers{where} in one figure (one colour each; dotted: v_d; red x: "
