@@ -1,7 +1,9 @@
 # Two entry points, both self-contained on a machine with nothing but Python 3:
 #   make demo  -> creates .venv, installs acc_sumo, runs the paper's ACC study in SUMO
 #                 (experiments/paper_acc.toml -> results/paper_acc/{metrics,summary}.csv,
-#                 report.html) and the domain-of-attraction study (results/paper_doa)
+#                 report.html, report.md and, with chromium on PATH, report.png: the
+#                 report `acc-sumo report DIR` writes) and the domain-of-attraction study
+#                 (results/paper_doa, with its report too)
 #   make test  -> same set-up, runs the test suite (pytest, ruff, mypy)
 PYTHON ?= python3
 VENV   := .venv

@@ -2,9 +2,10 @@
 
 - ``acc-sumo run FILE.toml --out DIR [--workers N] [--executor local|dask]
   [--scheduler ADDRESS] [--no-report]``: an experiment (a file with ``[controllers]``:
-  every run, metrics.csv, summary.csv, report), one SUMO scenario (trace and events), or
-  the unicycle case study (``kind = "two_robot"`` / ``"two_robot_domain"``).
-- ``acc-sumo report DIR``: report.html and report.md from DIR's files only.
+  every run, metrics.csv, summary.csv, report), one SUMO scenario (trace, events and
+  metrics.csv), or the unicycle case study (``kind = "two_robot"`` / ``"two_robot_domain"``).
+- ``acc-sumo report DIR``: report.html, report.md (and, with Chromium, report.png) from
+  DIR's files only; ``run`` writes the same report after an experiment or a study.
 - ``acc-sumo demo [--out DIR] [--vf0 V ...] [--controllers L ...] [--workers N]``: the
   paper's ACC comparison with the numpy integrator (no SUMO); prints the table and writes
   ``DIR/metrics.csv``, ``DIR/summary.csv`` and ``DIR/traces.parquet``.
@@ -106,11 +107,44 @@ def _toml_kind(path: Path) -> str:
     return "experiment" if "controllers" in data else "scenario"
 
 
+def _screenshot(out: Path, *, strict: bool) -> Path | None:
+    """``out/report.png`` of ``out/report.html`` when Chromium is on PATH (else a note on
+    standard error). ``strict`` False (after a run, whose results are already written):
+    a failing Chromium is a warning, not an error."""
+    from acc_sumo.studies.reports import report_screenshot
+
+    try:
+        png = report_screenshot(out)
+    except AccSumoError as err:
+        if strict:
+            raise
+        print(f"acc-sumo: report.png (a screenshot) not written: {err}", file=sys.stderr)
+        return None
+    if png is None:
+        print("acc-sumo: no Chromium on PATH: report.png (a screenshot) not written",
+              file=sys.stderr)  # fmt: skip
+    return png
+
+
+def _folder_report(out: Path, *, overlay: float | None = None, strict: bool = True) -> None:
+    """Write the report of ``out`` as ``acc-sumo report`` does (report.html, report.md
+    and, with Chromium on PATH, the screenshot report.png) and say what was written."""
+    from acc_sumo.studies.reports import write_folder_report
+
+    kind, written = write_folder_report(out, overlay=overlay, screenshot=False)
+    png = _screenshot(out, strict=strict)
+    print(f"{out}: {kind} folder; wrote {', '.join(str(p) for p in [*written, png] if p)}")
+
+
 def _run(args: argparse.Namespace) -> int:
+    from acc_sumo.batch.catalogue import TOML_KINDS
+    from acc_sumo.batch.console import describe
+    from acc_sumo.errors import check_choice
     from acc_sumo.io import output_folder
 
     path, out = Path(args.scenario), Path(args.out)
     kind = _toml_kind(path)
+    check_choice("kind", kind, TOML_KINDS)  # the kinds `acc-sumo list kinds` shows
     output_folder(out)
     if kind == "experiment":
         from acc_sumo.batch.experiment import load_experiment
@@ -127,10 +161,7 @@ def _run(args: argparse.Namespace) -> int:
             f"{out / 'summary.csv'}"
         )
         if not args.no_report:
-            from acc_sumo.batch.report import write_report
-
-            html_path, _ = write_report(out)
-            print(f"wrote {html_path}")
+            _folder_report(out, strict=False)
         incomplete = (
             int(metrics["complete"].astype(str).str.lower().eq("false").sum())
             if "complete" in metrics
@@ -152,20 +183,21 @@ def _run(args: argparse.Namespace) -> int:
     if kind == "acc_doa":
         from acc_sumo.studies.doa import run_doa_file
 
-        print(run_doa_file(path, out))
+        print(describe(f"{path.name} (acc_doa): the ACC's domain of attraction -> {out}",
+                       run_doa_file(path, out)))  # fmt: skip
+        if not args.no_report:
+            _folder_report(out, strict=False)
         return 0
     if kind in ("two_robot", "two_robot_domain"):
         from acc_sumo import unicycle
 
         fn = unicycle.run_two_robot_file if kind == "two_robot" else unicycle.run_domain_study_file
-        print(fn(path, out))
+        print(describe(f"{path.name} ({kind}): the unicycle study -> {out}", fn(path, out)))
+        if not args.no_report:  # the study wrote its report (that of `acc-sumo report`)
+            png = _screenshot(out, strict=False)
+            if png is not None:
+                print(f"wrote {png}")
         return 0
-    if kind != "scenario":
-        from acc_sumo.errors import check_choice
-
-        check_choice(
-            "kind", kind, ("experiment", "scenario", "acc_doa", "two_robot", "two_robot_domain")
-        )
     from acc_sumo.sumo.loop import run_scenario_file
 
     result = run_scenario_file(path, out)
@@ -196,14 +228,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from acc_sumo.studies.reports import write_folder_report
-
-    overlay = getattr(args, "overlay", None)
-    kind, written = write_folder_report(Path(args.dir), overlay=overlay)
-    print(f"{args.dir}: {kind} folder; wrote {', '.join(str(p) for p in written)}")
-    if not any(p.name == "report.png" for p in written):
-        print("acc-sumo: no Chromium on PATH: report.png (a screenshot) not written",
-              file=sys.stderr)
+    _folder_report(Path(args.dir), overlay=getattr(args, "overlay", None))
     return 0
 
 
@@ -397,7 +422,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--no-report",
         action="store_true",
-        help="do not write report.html / report.md (experiments)",
+        help="do not write the report (report.html, report.md, report.png) of an "
+        "experiment or an acc_doa study, nor the screenshot of a two_robot study",
     )
     r.set_defaults(func=_run)
     rep = _command(

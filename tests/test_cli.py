@@ -30,13 +30,44 @@ def test_paper_experiment_is_valid() -> None:
     assert len(spec.controllers) == 8 and "sumo-acc" in spec.controllers
 
 
-def test_doa_kind_through_the_cli(tmp_path: Path) -> None:
+def _no_chromium(monkeypatch) -> None:
+    monkeypatch.setattr("acc_sumo.batch.report_browser.find_chromium", lambda: None)
+
+
+def test_doa_kind_through_the_cli(tmp_path: Path, monkeypatch, capsys) -> None:
+    """Before: the study's result printed as a Python dict ({'rows': 4, ...})."""
+    _no_chromium(monkeypatch)
     toml = tmp_path / "doa.toml"
     toml.write_text('kind = "acc_doa"\nname = "t"\nu_max_g = [0.1, 0.25]\nT_ud = [2.0, 10.0]\n')
     assert main(["run", str(toml), "--out", str(tmp_path / "o")]) == 0
     table = pd.read_csv(tmp_path / "o" / "doa.csv")
     assert len(table) == 4 and (table.r_M > 1).all()
     assert (tmp_path / "o" / "doa.png").stat().st_size > 1000
+    cap = capsys.readouterr()
+    lines = cap.out.splitlines()
+    assert lines[0].startswith("doa.toml (acc_doa)")
+    assert re.fullmatch(r"  rows +4", lines[1])
+    assert re.fullmatch(r"  grows_with_T_ud +yes", lines[2])
+    assert "{" not in cap.out and "':" not in cap.out and "True" not in cap.out
+    # the report `acc-sumo report` writes, written by the run (no Chromium here: said so)
+    assert "c_D grows with T_ud" in (tmp_path / "o" / "report.html").read_text()
+    assert "no Chromium on PATH" in cap.err and not (tmp_path / "o" / "report.png").exists()
+
+
+def test_two_robot_kind_prints_a_table_not_a_dict(tmp_path: Path, monkeypatch, capsys) -> None:
+    """Before: the unicycle study's summary printed as a Python dict."""
+    _no_chromium(monkeypatch)
+    text = re.sub(r"horizon = [0-9.]+", "horizon = 0.2",
+                  (ROOT / "experiments" / "two_robot.toml").read_text())  # fmt: skip
+    toml = tmp_path / "two.toml"
+    toml.write_text(re.sub(r"runs = \d+", "runs = 0", text))
+    assert main(["run", str(toml), "--out", str(tmp_path / "o")]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("two.toml (two_robot): the unicycle study")
+    assert re.search(r"^  steps +20$", out, re.M)  # 0.2 s / dt 0.01 s
+    assert re.search(r"^  agents agent1:$", out, re.M) and re.search(r"^    route +S1, S2, S3$",
+                                                                      out, re.M)  # fmt: skip
+    assert "{" not in out and "':" not in out and "None" not in out and "True" not in out
 
 
 def test_unknown_kind_and_missing_file(tmp_path: Path, capsys) -> None:
@@ -125,6 +156,7 @@ def test_the_listed_kinds_are_the_kinds_run_accepts(tmp_path: Path, capsys) -> N
     assert main(["run", str(toml), "--out", str(tmp_path / "o")]) == 2
     allowed = re.search(r"kind must be one of (\[.*?\])", capsys.readouterr().err)
     assert allowed is not None and ast.literal_eval(allowed.group(1)) == list(TOML_KINDS)
+    assert not (tmp_path / "o").exists()  # refused before anything is written
 
 
 def test_networks_build_says_what_it_built(tmp_path: Path, monkeypatch, capsys) -> None:

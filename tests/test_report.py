@@ -101,6 +101,30 @@ def test_v_d_and_parameters_from_each_runs_scenario(tmp_path: Path, monkeypatch)
     assert (m.loc[m["controller"] == "ames", "final_speed_error"] < 2.5).all()
 
 
+@pytest.mark.sumo
+def test_experiment_run_writes_the_report_of_acc_sumo_report(tmp_path: Path, capsys) -> None:
+    """Before: `acc-sumo run EXPERIMENT` (make demo) wrote report.html and report.md but
+    never report.png; now the same report as `acc-sumo report DIR`, screenshot included."""
+    from acc_sumo.batch.report_browser import find_chromium
+
+    p = tmp_path / "rep.toml"
+    p.write_text(EXPERIMENT.format(controllers=AMES_ONLY, params="", horizon=0.5))
+    out = tmp_path / "out"
+    assert main(["run", str(p), "--out", str(out), "--workers", "1"]) == 0
+    ran = capsys.readouterr()
+    md = (out / "report.md").read_text()
+    assert main(["report", str(out)]) == 0
+    assert (out / "report.md").read_text() == md  # the same report
+    if find_chromium() is None:
+        assert "no Chromium on PATH" in ran.err and not (out / "report.png").exists()
+        pytest.skip("no Chromium on PATH (apt-get install chromium): report.png not checked")
+    import matplotlib.image as mpimg
+
+    assert f"{out / 'report.png'}" in ran.out
+    img = mpimg.imread(str(out / "report.png"))
+    assert img.shape[1] == 1400 and img.std() > 0.02  # a page, not a blank window
+
+
 def _data(metrics: pd.DataFrame, runs: pd.DataFrame, traces: pd.DataFrame | None = None):
     return ReportData(kind="demo", title="t", description="", runs=runs, metrics=metrics,
                       summary=None, traces=traces if traces is not None else pd.DataFrame(

@@ -24,7 +24,7 @@ import pandas as pd
 from acc_sumo.errors import ConfigError
 from acc_sumo.io import atomic_write_text
 
-__all__ = ["FOLDER_KINDS", "folder_kind", "write_folder_report"]
+__all__ = ["FOLDER_KINDS", "folder_kind", "report_screenshot", "write_folder_report"]
 
 #: kind -> the files that identify its output folder (all present), in detection order
 FOLDER_KINDS: dict[str, tuple[str, ...]] = {
@@ -130,9 +130,19 @@ def write_folder_report(out_dir: Path | str, *, overlay: float | None = None,
     else:
         written = [_two_robot_domain(out), out / "report.md"]
     if screenshot:
-        from acc_sumo.batch.report_browser import find_chromium
-        from acc_sumo.batch.report_browser import screenshot as shot
-
-        if find_chromium() is not None:
-            written.append(shot(written[0], out / "report.png"))
+        png = report_screenshot(out)
+        if png is not None:
+            written.append(png)
     return kind, written
+
+
+def report_screenshot(out_dir: Path | str) -> Path | None:
+    """``out_dir/report.png``, a screenshot of ``out_dir/report.html`` (the first
+    1400 x 1000 px in headless Chromium); None, writing nothing, without a Chromium on
+    PATH. A Chromium that fails is an :class:`~acc_sumo.errors.AccSumoError`."""
+    from acc_sumo.batch.report_browser import find_chromium, screenshot
+
+    out = Path(out_dir)
+    if find_chromium() is None:
+        return None
+    return screenshot(out / "report.html", out / "report.png")
