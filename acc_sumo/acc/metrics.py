@@ -63,8 +63,9 @@ __all__ = [
 #: their traces (acc_sumo.batch.runner.collect), never mixed with rows of the old definition
 #: (3: contact and safe-set tolerances, touching at standstill, left_network_s, complete;
 #: 4: event counts of a city run (red lights, overrides, lane changes, teleports,
-#: junction collisions) and min_ttc_s)
-METRICS_VERSION = 4
+#: junction collisions) and min_ttc_s; 5: settle_time_s and settled, the time from which
+#: the speed stays near v_d, beside the first reach)
+METRICS_VERSION = 5
 
 
 def trace_metrics(
@@ -90,8 +91,11 @@ def trace_metrics(
     u = df["u"].to_numpy(float)
     hS = df["h_S"].to_numpy(float)
     err = np.abs(vf - params.v_d)
-    reached = np.flatnonzero(err < reach_tol)
+    with np.errstate(invalid="ignore"):
+        near = err < reach_tol  # NaN speed: not near
+    reached = np.flatnonzero(near)
     reach_time = float(t[reached[0]]) if reached.size else math.nan
+    settle_time = _settle_time(t, near)
     vl = df["v_l"].to_numpy(float)
     coll = np.flatnonzero(D < -CONTACT_TOL_M)  # NaN (no leader) is never a collision
     with np.errstate(invalid="ignore"):
@@ -114,6 +118,8 @@ def trace_metrics(
         "touching": bool(touch.any()),
         "touching_time_s": float(np.sum(touch) * dt),
         "reach_time_s": reach_time,
+        "settle_time_s": settle_time,
+        "settled": bool(math.isfinite(settle_time)),
         "reached_within_T_ud": bool(reached.size > 0 and reach_time <= T_ud),
         "time_near_v_d_s": float(reached.size * dt),
         "final_speed_error": float(err[-1]),
@@ -146,6 +152,22 @@ def trace_metrics(
     else:
         out["solve_time_p50_us"] = out["solve_time_p95_us"] = math.nan
     return out
+
+
+def _settle_time(t: np.ndarray, near: np.ndarray) -> float:
+    """The settle time [s]: the first ``t_k`` with ``near[j]`` at every step ``j >= k`` (the
+    speed error stays below the tolerance from ``t_k`` to the end of the trace), NaN when
+    the last step is not near (the speed has not settled within the trace).
+
+    It differs from the reach time (the first ``t_k`` with ``near[k]``) for a speed that
+    passes v_d, or enters the band and leaves it again: a car braking from above through
+    v_d and undershooting reaches at the crossing but settles only when it has come back
+    for good. For a trace cut short (a collision, the vehicle left the network) it is the
+    settle time of the part measured."""
+    if near.size == 0 or not near[-1]:
+        return math.nan
+    far = np.flatnonzero(~near)
+    return float(t[far[-1] + 1]) if far.size else float(t[0])
 
 
 def _left_network(g: pd.DataFrame, vid: str, arrivals: dict[str, float]) -> float:
@@ -347,7 +369,9 @@ def summarise(metrics: pd.DataFrame) -> pd.DataFrame:
     speeds (or of any other axis value); only the seeds are pooled. With a ``role``
     column (runs with SUMO's tripinfo: ``controlled`` / ``sumo``) the role is a key too.
     Counts (``collided``, ``touching``, ``incomplete``, ``left_safe_set``,
-    ``reached_within_T_ud``, ``arrived``) are numbers of vehicles; ``failed_runs`` counts
+    ``reached_within_T_ud``, ``settled``, ``arrived``) are numbers of vehicles (a mean
+    such as ``settle_time_s_mean`` skips the vehicles without a value: read it with
+    ``settled`` against ``vehicles``); ``failed_runs`` counts
     rows whose run ended in an error; ``incomplete`` counts vehicles whose ``complete``
     is False (rows of failed runs, which have no ``complete``, are not counted). Rows
     keep the order of first appearance (the runs' expansion order).
@@ -363,7 +387,8 @@ def summarise(metrics: pd.DataFrame) -> pd.DataFrame:
     if "role" in m.columns:  # rows with SUMO's trips: controlled vs SUMO's vehicles
         m["role"] = m["role"].fillna("")
     agg = {k: v for k, v in SUMMARY_COLUMNS.items() if v[0] in m.columns}
-    for col in ("collided", "touching", "left_safe_set", "reached_within_T_ud", "arrived"):
+    for col in ("collided", "touching", "left_safe_set", "reached_within_T_ud", "settled",
+                "arrived"):
         if col in m.columns:
             m[col] = m[col].astype("boolean").fillna(False).astype(int)
     out = m.groupby(keys, sort=False, dropna=False).agg(**agg).reset_index()

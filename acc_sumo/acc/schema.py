@@ -250,7 +250,19 @@ METRIC_COLUMNS: Mapping[str, Column] = MappingProxyType({
         _B,
     ),
     "touching_time_s": _m("s", "sum dt over the steps touching at standstill"),
-    "reach_time_s": _m("s", "first t with |v_f - v_d| < reach_tol (NaN if never)"),
+    "reach_time_s": _m(
+        "s",
+        "first t with |v_f - v_d| < reach_tol (NaN if never); a speed passing v_d (e.g. "
+        "braking from above) reaches there without settling: see settle_time_s",
+    ),
+    "settle_time_s": _m(
+        "s",
+        "first t from which |v_f - v_d| < reach_tol holds at every step to the end of the "
+        "measured run (NaN if the last step is outside: not settled)",
+    ),
+    "settled": _m(
+        "bool", "|v_f - v_d| < reach_tol at the last step (settle_time_s is a number)", _B
+    ),
     "reached_within_T_ud": _m("bool", "reach_time_s <= T_ud", _B),
     "time_near_v_d_s": _m("s", "sum dt over steps with |v_f - v_d| < reach_tol"),
     "final_speed_error": _m("m/s", "|v_f - v_d| at the last step"),
@@ -382,6 +394,8 @@ SUMMARY_COLUMNS: Mapping[str, tuple[str, str]] = MappingProxyType({
     "min_gap_m": ("min_gap_m", "min"),
     "min_time_headway_s": ("min_time_headway_s", "min"),
     "reach_time_s_mean": ("reach_time_s", "mean"),
+    "settled": ("settled", "sum"),
+    "settle_time_s_mean": ("settle_time_s", "mean"),
     "time_near_v_d_s_mean": ("time_near_v_d_s", "mean"),
     "infeasible_steps": ("infeasible_steps", "sum"),
     "fallback_steps": ("fallback_steps", "sum"),

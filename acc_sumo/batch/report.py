@@ -10,8 +10,9 @@ and writes
 
 Contents, first screen first: the run count and the vehicle parameters of the runs
 (resolved from each run's own scenario: v_d, tau_d, u_max, M); a compact table per
-controller (counts and extremes, units in the headers, :mod:`.report_tables`); the reach
-time of v_d per controller and start speed (the fastest collision-free run in bold);
+controller (counts and extremes, units in the headers, :mod:`.report_tables`); the settle
+time of v_d (from then on within tol) per controller and start speed, with the first
+reach beside it (the fastest settling collision-free run in bold);
 the paper's claims, only those about controllers the folder holds, each judged from
 like-for-like runs (:mod:`.report_claims`); the input chattering near v_d, measured;
 then the figures (:mod:`.report_figures`), each with a sentence: every controller at
@@ -57,6 +58,13 @@ _NETWORK_TEXT = (
     "From SUMO's tripinfo and emission outputs: per run and role (controlled vehicles, "
     "SUMO's vehicles, all), then the mean and the sample standard deviation (_std) over "
     "the seeds; travel and time-loss means over arrived trips, energy per km driven."
+)
+_SETTLE_TEXT = (
+    "Settle time of v_d [s] per start: the time from which |v_f - v_d| < tol holds to the "
+    "end of the run (settle_time_s); in brackets, where it differs, the first time "
+    "|v_f - v_d| < tol (reach_time_s), which a speed merely passing v_d also has (e.g. "
+    "braking through it from above and undershooting). Bold: the fastest settling run "
+    "without a collision at that start; 'never': not settled within the horizon."
 )
 _CHATTER_TEXT = (
     "Input chattering near v_d. The goal row of the paper's QP for V = (v_f - v_d)^2 has "
@@ -155,9 +163,14 @@ def write_report(out_dir: Path | str, *, overlay: float | None = None) -> tuple[
                      "safe set was left.</p>" + table_html(compact, "compact"),
                      table_md(compact)))  # fmt: skip
     if len(reach):
-        txt = ("Reach time of v_d [s] (first |v_f - v_d| < tol) per start; bold: the fastest "
-               "run without a collision at that start; 'never': not within the horizon.")
-        sections.append(("Which controller reaches v_d fastest from each start",
+        settle = "settle_time_s" in data.metrics.columns
+        head = "Which controller reaches v_d fastest from each start"
+        txt = (_SETTLE_TEXT if settle else
+               "Reach time of v_d [s] (first |v_f - v_d| < tol) per start; bold: the fastest "
+               "run without a collision at that start; 'never': not within the horizon. "
+               "These metrics predate the settle time: a speed passing v_d counts as "
+               "reaching it.")  # fmt: skip
+        sections.append((head + (" (settle time; first reach in brackets)" if settle else ""),
                          f"<p>{txt}</p>" + table_html(reach, "reach", bold=bold),
                          txt + "\n\n" + table_md(reach)))  # fmt: skip
     if found:

@@ -129,10 +129,12 @@ def claims(data: ReportData) -> list[Claim]:
             NOT_MEASURABLE if n == 0 else "reproduces" if left == 0 else "does not reproduce",
         ))
         reached = _count(mp, "reached_within_T_ud")
+        stayed = (f"; {_count(mp, 'settled')} of {n} stayed within tol to the end of the run"
+                  if "settled" in mp.columns else "")  # fmt: skip
         out.append((
             "The paper's QP reaches v_d within the user-defined time T_ud.",
-            f"{reached} of {n} vehicles reached |v_f - v_d| < tol within T_ud; {hit} of the "
-            f"{n} collided at some time in the run.",
+            f"{reached} of {n} vehicles reached |v_f - v_d| < tol within T_ud{stayed}; {hit} "
+            f"of the {n} collided at some time in the run.",
             NOT_MEASURABLE if n == 0 else "reproduces" if reached == n else
             "partly" if reached else "does not reproduce",
         ))

@@ -6,8 +6,9 @@
   each aggregated as :data:`acc_sumo.acc.schema.SUMMARY_COLUMNS` defines it and headed
   with its unit from :func:`acc_sumo.acc.schema.summary_unit`. Means are not pooled
   over start speeds here: they are per start in :func:`reach_table`.
-- :func:`reach_table`: reach time of v_d [s] per controller and start (first numeric
-  axis), a collision written as such, the fastest run without a collision in bold.
+- :func:`reach_table`: settle time of v_d [s] (from then on within tol to the end) per
+  controller and start (first numeric axis), the first reach beside it where it differs,
+  a collision written as such, the fastest settling run without a collision in bold.
 - :func:`table_html` / :func:`table_md`: any table, cells by :func:`cell`; every HTML
   table sits in a horizontal scroll container, so a wide one never widens the page.
 """
@@ -108,12 +109,23 @@ def compact_table(data: ReportData) -> pd.DataFrame:
 
 
 def reach_table(data: ReportData) -> tuple[pd.DataFrame, set[tuple[int, int]]]:
-    """Reach time [s] per controller (rows) and start (columns); the (row, column) cells
-    of the fastest run without a collision per column (for bold)."""
+    """Settle time of v_d [s] per controller (rows) and start (columns), the first reach
+    beside it; the (row, column) cells of the fastest settling run without a collision
+    per column (for bold).
+
+    A cell reads ``"7.3 (first 2.45)"``: ``settle_time_s`` (from then on
+    ``|v_f - v_d| < tol`` to the end of the run) and ``reach_time_s`` (the first time
+    within tol) when they differ; ``"never (first 2.45)"`` for a speed that passed v_d
+    but did not stay; a collision is written as such. Several vehicles in a cell (seeds,
+    platoons): the slowest. The fastest is judged on the settle time, so that a
+    controller that only passes v_d (SUMO's ACC braking from above) is not the fastest.
+    Metrics written before ``settle_time_s`` existed: the reach time alone.
+    """
     m = measured(data)
     num = [c for c in data.numeric_axes if c in m.columns]
     if m.empty or "reach_time_s" not in m.columns:
         return pd.DataFrame(), set()
+    settle = "settle_time_s" in m.columns
     keys = ["controller", *[c for c in data.categorical_axes if c in m.columns]]
     col = num[0] if num else None
     m["_hit"] = _flag(m["collided"]) if "collided" in m.columns else False
@@ -126,12 +138,17 @@ def reach_table(data: ReportData) -> tuple[pd.DataFrame, set[tuple[int, int]]]:
         row = dict(zip(keys, kt, strict=True))
         for j, v in enumerate(cols):
             h = g if v is None else g[g[col] == v]
-            name = f"{v:g}" if v is not None else "reach time"
+            name = f"{v:g}" if v is not None else "time"
             if h.empty:
                 row[name] = ""
                 continue
-            t = h["reach_time_s"].astype(float)
-            text = "never" if t.isna().all() else cell(float(t.max()))
+            first = h["reach_time_s"].astype(float)
+            t = h["settle_time_s"].astype(float) if settle else first
+            text = "never" if t.isna().any() else cell(float(t.max()))
+            if settle and not first.isna().all():
+                f = float(first.max())  # the slowest vehicle's first reach (NaN skipped)
+                if t.isna().any() or not math.isclose(f, float(t.max())):
+                    text += f" (first {cell(f)})"
             if h["_hit"].any():
                 tc = h.get("collision_time_s", pd.Series([math.nan])).astype(float).min()
                 text += f" (collided at {cell(tc)} s)" if not math.isnan(tc) else " (collided)"

@@ -48,6 +48,7 @@ SUMMARY_COLUMNS = [
     "collided",
     "collision_time_s",
     "reach_time_s",
+    "settle_time_s",
     "reached_within_T_ud",
     "infeasible_steps",
     "fallback_steps",
