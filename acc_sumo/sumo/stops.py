@@ -190,6 +190,10 @@ class StopLines:
         #: vehicles a light stopped at the last step: their light is read again, however
         #: slow they have become (their reach shrinks with their speed)
         self.held: set[str] = set()
+        #: vehicle -> (junction, time [s]) when it entered the junction it is inside
+        self.entered: dict[str, tuple[str, float]] = {}
+        #: vehicle -> (foe, rule) behind its "yield" target of the last step (diagnostics)
+        self.reason: dict[str, tuple[str, str]] = {}
 
     def forget(self, vids: Sequence[str]) -> None:
         """Drop the state of vehicles that left."""
@@ -198,6 +202,8 @@ class StopLines:
             self.decision.pop(v, None)
             self._next.pop(v, None)
             self.held.discard(v)
+            self.reason.pop(v, None)
+            self.entered.pop(v, None)
 
     def _next_edge(self, vid: str, lane: str) -> str | None:
         """The edge after ``lane``'s on ``vid``'s route, asked once per edge it drives
@@ -234,6 +240,7 @@ class StopLines:
             v * dt + v * v / (2.0 * b) + tau_d * v + d0 + LOOKAHEAD_MARGIN_M, self.leader_range
         )
         inside = np.array([ln.startswith(":") for ln in lanes], dtype=bool)
+        self._entries(t, ids, lanes, inside)
         held = np.fromiter((vid in self.held for vid in ids), bool, n)
         ask = np.flatnonzero(inside | (end <= reach) | held).tolist()
         tls = self._lights(ids, lanes, end, ask)
@@ -272,6 +279,25 @@ class StopLines:
         self.held = {ids[i] for i in range(n) if kind[i]}
         zone = self._right_of_way(ids, v, b, dt, lanes, end, reach, D, kind)
         return StopView(D, kind, lanes, zone)
+
+    def _entries(
+        self, t: float, ids: Sequence[str], lanes: list[str], inside: np.ndarray
+    ) -> None:
+        """Remember when each vehicle entered the junction it is inside (internal lanes
+        are named ``:<junction>_<link>_<lane>``): the order of way among controlled
+        vehicles that are both inside one junction (:meth:`_inside`)."""
+        ent = self.entered
+        now = set()
+        for i in np.flatnonzero(inside).tolist():
+            vid = ids[i]
+            junction = lanes[i][1:].rsplit("_", 2)[0]
+            got = ent.get(vid)
+            if got is None or got[0] != junction:
+                ent[vid] = (junction, t)
+            now.add(vid)
+        if len(ent) > len(now):
+            for vid in [x for x in ent if x not in now]:
+                del ent[vid]
 
     def _lights(
         self, ids: Sequence[str], lanes: list[str], end: np.ndarray, ask: list[int]
@@ -336,7 +362,7 @@ class StopLines:
                 d_stop = end[i] - STOP_LINE_MARGIN_M  # the lane does not lead on
                 if can_stop(v[i], d_stop, b[i], dt):
                     D[i], kind[i] = d_stop, "lane_end"
-        near = {i for i in np.flatnonzero(zone).tolist() if kind[i] == ""}
+        near = set(np.flatnonzero(zone).tolist())
         if not near:
             return zone
         self._inside(ids, v, b, dt, lanes, end, sorted(near), D, kind)
@@ -348,7 +374,7 @@ class StopLines:
         v_of = dict(zip(uniq, sim.speeds(uniq).tolist(), strict=True))
         for i, fs in foes.items():
             L_ego = sim.length(ids[i])
-            best = np.inf
+            best, why = np.inf, ("", "")
             for f in fs:
                 if f.ego_dist <= STOP_LINE_MARGIN_M:
                     continue  # already at or in the conflict area: clear it
@@ -365,10 +391,11 @@ class StopLines:
                     if t_foe >= clear_time(f.ego_exit + L_ego, float(v[i])) + YIELD_GAP_S:
                         continue  # we are through before it arrives
                 d_stop = f.ego_dist - STOP_LINE_MARGIN_M
-                if can_stop(v[i], d_stop, b[i], dt):
-                    best = min(best, d_stop)
+                if d_stop < best and can_stop(v[i], d_stop, b[i], dt):
+                    best, why = d_stop, (f.foe, "inside" if inside else "arrives first")
             if np.isfinite(best) and best < D[i]:
                 D[i], kind[i] = best, "yield"
+                self.reason[ids[i]] = why
         return zone
 
     def _inside(
@@ -385,9 +412,22 @@ class StopLines:
     ) -> None:
         """Yield targets where the vehicle's path through the junction (its internal
         lanes, from where it is or from the end of its lane) crosses the internal lane
-        of a vehicle already inside the junction: it stops ``crossing_clearance`` before
-        the crossing when that vehicle occupies it, or reaches it first (by the arrival
-        times ``distance / max(speed, MIN_ARRIVAL_SPEED)``; ties by vehicle id)."""
+        of a vehicle already inside the junction: it stops ``c = crossing_clearance``
+        before the crossing when that vehicle
+
+        - occupies it (its front within ``c`` of the crossing, its rear not ``c`` past), or
+        - is moving toward it and comes first. Between two controlled vehicles inside
+          the same junction the one that entered it first comes first (a total order,
+          so two of them never wait for each other), unless the later one can no longer
+          stop before the crossing (braking at its own bound). Otherwise by **gap
+          acceptance**: this vehicle goes first only if it has cleared the crossing
+          (its rear ``c`` past it, accelerating at CLEAR_ACCEL) YIELD_GAP_S before the
+          foe arrives ``c`` before it, at ``(d_f - c) / max(v_f, MIN_ARRIVAL_SPEED)``.
+
+        A foe that stands (below MOVING_SPEED) short of the crossing is not in the way:
+        it waits for something else (a light, its own right of way), and a vehicle
+        that waited for it would wait forever. Where the vehicle can no longer stop
+        before the target it goes on (as SUMO's drivers do)."""
         sim = self.sim
         paths: dict[int, list[tuple[str, float]]] = {}
         for i in near:
@@ -416,9 +456,12 @@ class StopLines:
             return
         q_of = dict(zip(uniq, sim.lane_positions(uniq).tolist(), strict=True))
         v_of = dict(zip(uniq, sim.speeds(uniq).tolist(), strict=True))
+        ent = self.entered
+        b_of = {ids[i]: float(b[i]) for i in paths}
         for i, legs in paths.items():
-            me, best = ids[i], np.inf
-            t_me_v = max(float(v[i]), MIN_ARRIVAL_SPEED)
+            me, best, why = ids[i], np.inf, ("", "")
+            L_me = sim.length(me)
+            me_in = ent.get(me)
             for piece, offset in legs:
                 for f, s_me, s_f, sin in sim.crossing_foes(piece):
                     clear = crossing_clearance(sin)
@@ -430,15 +473,30 @@ class StopLines:
                             continue
                         d_f = s_f - q_of[foe]
                         if d_f > clear:  # the foe has yet to reach it: who is first?
-                            t_f = d_f / max(v_of[foe], MIN_ARRIVAL_SPEED)
-                            t_me = d_me / t_me_v
-                            if t_f > t_me or (t_f == t_me and me < foe):
-                                continue
+                            vf = v_of[foe]
+                            if vf < MOVING_SPEED:
+                                continue  # it waits: not in the way
+                            foe_in = ent.get(foe)
+                            if me_in is not None and foe_in is not None and foe_in[0] == me_in[0]:
+                                # both controlled and inside: who entered first; the
+                                # later one yields unless it can no longer stop
+                                later = (foe_in[1], foe) > (me_in[1], me)
+                                stoppable = can_stop(vf, d_f - clear, b_of.get(foe, FOE_BRAKE), dt)
+                                if later and stoppable:
+                                    continue
+                            else:  # gap acceptance: through before it arrives?
+                                t_f = (d_f - clear) / max(vf, MIN_ARRIVAL_SPEED)
+                                t_me = clear_time(d_me + clear + L_me, float(v[i]))
+                                if t_f >= t_me + YIELD_GAP_S:
+                                    continue
                         elif q_of[foe] - sim.length(foe) >= s_f + clear:
                             continue  # its rear has cleared the crossing
-                        best = min(best, d_me - clear)
+                        if d_me - clear < best:
+                            best = d_me - clear
+                            why = (foe, "crossing " + ("first" if d_f > clear else "occupied"))
             if np.isfinite(best) and best < D[i] and can_stop(v[i], best, b[i], dt):
                 D[i], kind[i] = best, "yield"
+                self.reason[me] = why
 
     def _crossings(
         self,
