@@ -132,6 +132,27 @@ def _data(metrics: pd.DataFrame, runs: pd.DataFrame, traces: pd.DataFrame | None
                       params={r: AccParams() for r in runs["run_id"]})
 
 
+def test_sumo_force_is_read_as_recorded_and_computed_only_for_old_traces() -> None:
+    """The trace carries u = M a + F_r(v) for SUMO-driven cars: the report uses it as
+    written. Only a vehicle whose u is NaN throughout (an old trace) gets M a + F_r(v)
+    computed; a NaN step of a vehicle with a force elsewhere stays NaN (before: filled)."""
+    from acc_sumo.batch.report_data import _force_equivalent
+
+    p = AccParams(M=1500.0, f1=4.0)
+    v, a = np.array([20.0, 20.5, 21.0]), np.array([0.5, 0.0, -0.5])
+    recorded = [1234.567891, 98.765432, -400.000001]
+    tr = pd.DataFrame({
+        "run_id": "r", "vehicle": np.repeat(["new", "old", "gap"], 3),
+        "v_f": np.tile(v, 3), "a": np.tile(a, 3),
+        "u": [*recorded, np.nan, np.nan, np.nan, 10.0, np.nan, 30.0],
+    })  # fmt: skip
+    out = _force_equivalent(tr.copy(), {"r": p})
+    by = {k: g["u"].to_numpy() for k, g in out.groupby("vehicle")}
+    assert list(by["new"]) == recorded  # as written, not recomputed
+    np.testing.assert_allclose(by["old"], 1500.0 * a + p.f0 + 4.0 * v + p.f2 * v**2)
+    assert by["gap"][0] == 10.0 and np.isnan(by["gap"][1]) and by["gap"][2] == 30.0
+
+
 def _claims_case() -> ReportData:
     rows = [  # controller, vf0, collided, energy, time near v_d
         ("paper", 17.0, True, 1.0, 9.0), ("paper", 24.0, False, 30.0, 5.0),

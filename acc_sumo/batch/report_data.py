@@ -15,9 +15,9 @@ the axis columns) and the traces carry ``run_id``. The vehicle parameters of eve
 (``v_d`` [m/s], ``tau_d`` [s], ``M`` [kg], ...) are resolved from the run's own scenario
 (``[params]`` overridden by the driver's ``params``, exactly as the scenario parser
 does), never assumed: :attr:`ReportData.params` maps run id to its
-:class:`~acc_sumo.acc.model.AccParams`. A SUMO-driven vehicle has no QP force in old
-traces (``u`` NaN); its equivalent force ``u = M a + F_r(v_f)`` [N] is filled in, as the
-metrics do, so its input panel and its energy agree.
+:class:`~acc_sumo.acc.model.AccParams`. A SUMO-driven vehicle's ``u`` is its equivalent
+force ``u = M a + F_r(v_f)`` [N], recorded by the SUMO loop; for old traces, which left
+it NaN, it is computed here as the metrics do, so its input panel and its energy agree.
 """
 
 from __future__ import annotations
@@ -98,13 +98,25 @@ def params_of(scenario: Mapping[str, Any], driver: str) -> AccParams:
 
 
 def _force_equivalent(tr: pd.DataFrame, params: Mapping[str, AccParams]) -> pd.DataFrame:
-    """Fill ``u`` of rows without a QP force (SUMO-driven) with ``M a + F_r(v_f)``."""
+    """Old traces only: fill ``u`` of a SUMO-driven vehicle with ``M a + F_r(v_f)``.
+
+    Traces written since issue 12 carry that force already (the SUMO loop records
+    ``u = M a + F_r(v_f)`` for every SUMO-driven vehicle), and the report uses it as
+    written. Older traces left ``u`` NaN for such a vehicle; only a vehicle whose ``u`` is
+    NaN at every step (and which has ``a``) is filled in, as
+    :func:`acc_sumo.acc.metrics.run_metrics` does for its energy, so that its input panel
+    and its energy agree. A NaN at some steps of a vehicle that has a force elsewhere (a
+    controller's step without a solution) stays NaN: no force is invented for it.
+    """
     if tr.empty or "a" not in tr.columns:
         return tr
-    nan = tr["u"].isna() & tr["a"].notna()
-    for run_id in tr.loc[nan, "run_id"].unique():
+    veh = "vehicle" if "vehicle" in tr.columns else "run_id"
+    keys = ["run_id", veh]
+    no_u = tr["u"].isna().groupby([tr[k] for k in keys]).transform("all")
+    fill = no_u & tr["a"].notna()
+    for run_id in tr.loc[fill, "run_id"].unique():
         p = params[str(run_id)]
-        rows = nan & (tr["run_id"] == run_id)
+        rows = fill & (tr["run_id"] == run_id)
         v = tr.loc[rows, "v_f"].to_numpy(float)
         tr.loc[rows, "u"] = p.M * tr.loc[rows, "a"].to_numpy(float) + p.drag(v)
     return tr
