@@ -180,6 +180,24 @@ def test_claims_compare_like_for_like_runs_only() -> None:
     assert found[track][1] == "does not reproduce"
 
 
+def test_fair_effort_claim_safe_variant_against_ames_optimal_on_the_same_runs() -> None:
+    """Before: only in the README. The safe variant with the optimal barrier against
+    Ames' optimal CBF, paired by start: 17 (25 vs 50) and 24 (22 vs 20) -> 1 of 2."""
+    d = _claims_case()
+    safe = pd.DataFrame({"run_id": ["s@17.0", "s@24.0"], "controller": "paper+optimal+recovery",
+                         "vf0": [17.0, 24.0], "collided": False, "energy_a2": [25.0, 22.0],
+                         "time_near_v_d_s": 5.0, "max_h_S": -1.0, "left_safe_set": False,
+                         "reached_within_T_ud": True, "reach_time_s": 3.0})  # fmt: skip
+    d.metrics = pd.concat([d.metrics, safe], ignore_index=True)
+    d.runs = d.metrics[["run_id", "controller", "vf0"]].copy()
+    found = {c: (m, v) for c, m, v in claims(d)}
+    fair = next(k for k in found if "compared fairly" in k)
+    text, verdict = found[fair]
+    assert "paper+optimal+recovery 23.5 vs ames-optimal 35" in text  # means over 17 and 24
+    assert "larger in 1 of 2" in text and verdict == "partly"
+    assert any(k.startswith("Safe variant paper+optimal+recovery") for k in found)
+
+
 def test_no_finished_pair_is_not_measurable() -> None:
     d = _claims_case()
     d.metrics.loc[d.metrics["controller"] == "paper", "collided"] = True
@@ -260,7 +278,7 @@ def test_report_of_a_doa_folder(tmp_path: Path, monkeypatch) -> None:
 
 
 @pytest.mark.sumo
-def test_report_of_a_single_scenario_run(tmp_path: Path, monkeypatch) -> None:
+def test_report_of_a_single_scenario_run(tmp_path: Path, monkeypatch, capsys) -> None:
     """Before: refused. With the run's metrics.csv and, for older runs, without it."""
     monkeypatch.setattr("acc_sumo.batch.report_browser.find_chromium", lambda: None)
     src = Path(__file__).resolve().parents[1] / "experiments" / "straight_agreement.toml"
@@ -268,6 +286,9 @@ def test_report_of_a_single_scenario_run(tmp_path: Path, monkeypatch) -> None:
     p.write_text(re.sub(r"horizon = [0-9.]+", "horizon = 1.0", src.read_text()))
     out = tmp_path / "sc"
     main(["run", str(p), "--out", str(out)])
+    said = capsys.readouterr().out  # before: "events {}; error: None" (Python reprs)
+    assert re.search(r"steps, 1 s simulated in [0-9.]+ s; events: ", said)
+    assert "{" not in said and "None" not in said and "metrics.csv" in said
     assert folder_kind(out) == "scenario"
     assert main(["report", str(out)]) == 0
     md = (out / "report.md").read_text()
