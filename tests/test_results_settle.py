@@ -21,7 +21,7 @@ from acc_sumo.acc.metrics import METRICS_VERSION, summarise, trace_metrics
 from acc_sumo.acc.model import AccParams
 from acc_sumo.acc.schema import METRIC_COLUMNS, SUMMARY_COLUMNS, summary_unit
 from acc_sumo.batch.report_data import ReportData
-from acc_sumo.batch.report_tables import reach_table
+from acc_sumo.batch.report_tables import beyond_input_bound, reach_table
 
 DT, TOL, VD = 0.01, 0.1025, 22.0
 P = AccParams()  # v_d = 22 m/s
@@ -117,27 +117,59 @@ def test_settle_time_has_its_unit_and_is_summarised_per_start() -> None:
     assert s.loc[("qp", 17.0), "settled"] == 1
 
 
-def test_report_names_the_fastest_by_settle_time_not_first_reach() -> None:
-    """Before: the reach table put SUMO's ACC in bold at v_f(0) = 27 (reach 2.45 s) although
-    it settled at 7.3 s, long after the QP (first reach 2.94 s, settled then)."""
-    rows = []
-    for ctrl, knots in (("sumo-acc", [(0, 27.0), (3.5, 20.0), (7.5, 22.0)]),
-                        ("paper", [(0, 27.0), (3.0, 22.0)])):  # fmt: skip
-        m = metrics(piecewise(knots, 12.0))
-        rows.append({"run_id": ctrl, "controller": ctrl, "vf0": 27.0, "vehicle": "ego", **m})
+def _report_data(knots: dict[str, list[tuple[float, float]]]) -> ReportData:
+    rows, frames = [], []
+    for ctrl, k in knots.items():
+        v = piecewise(k, 12.0)
+        rows.append({"run_id": ctrl, "controller": ctrl, "vf0": k[0][1], "vehicle": "ego",
+                     **metrics(v)})  # fmt: skip
+        frames.append(trace(v).assign(run_id=ctrl))
     mt = pd.DataFrame(rows)
     runs = mt[["run_id", "controller", "vf0"]].copy()
-    data = ReportData(kind="demo", title="t", description="", runs=runs, metrics=mt,
-                      summary=None, traces=pd.DataFrame(columns=["run_id"]),
+    return ReportData(kind="demo", title="t", description="", runs=runs, metrics=mt,
+                      summary=None, traces=pd.concat(frames, ignore_index=True),
                       params={r: P for r in runs["run_id"]})  # fmt: skip
+
+
+def test_report_names_the_fastest_by_settle_time_not_first_reach() -> None:
+    """Before: the reach table put SUMO's ACC in bold at v_f(0) = 27 (first reach 2.45 s)
+    although it settled at 7.3 s, long after the QP (first reach 2.94 s, settled then)."""
+    data = _report_data({"sumo-acc": [(0, 27.0), (3.5, 20.0), (7.5, 22.0)],
+                         "paper": [(0, 27.0), (3.0, 22.0)]})  # fmt: skip
+    table, bold = reach_table(data)
+    assert list(table.columns) == ["controller", "vf0 [m/s] = 27"]
+    cells = table.set_index("controller").iloc[:, 0]
+    assert cells["sumo-acc"] == "2.45 / 7.3" and cells["paper"] == "2.94 / 2.94"
+    ((i, j),) = bold
+    assert table.iloc[i]["controller"] == "paper" and j == 1
+    data.metrics = data.metrics.drop(columns=["settle_time_s", "settled"])  # before v5
+    table, bold = reach_table(data)
+    ((i, _),) = bold
+    assert table.iloc[i]["controller"] == "sumo-acc"  # what the reach time alone says
+    assert table.set_index("controller").iloc[:, 0]["paper"] == "2.94"
+
+
+def test_where_no_run_settles_the_first_reach_decides() -> None:
+    """Behind a slower lead every safe follower leaves v_d before the end: no settle
+    time; the bold goes to the first reach (2.45 s braking at 2 m/s^2 from 27 m/s)."""
+    data = _report_data({"a": [(0, 27.0), (3.5, 20.0)], "b": [(0, 27.0), (3.0, 22.0),
+                                                              (6.0, 12.0)]})  # fmt: skip
     table, bold = reach_table(data)
     cells = table.set_index("controller").iloc[:, 0]
-    assert cells["sumo-acc"] == "7.3 (first 2.45)"
-    assert cells["paper"] == "2.94"  # reach = settle: one number
-    (i, j), = bold
-    assert table.iloc[i]["controller"] == "paper" and j == 1
-    old = data.metrics.drop(columns=["settle_time_s", "settled"])  # metrics before v5
-    data.metrics = old
-    table, bold = reach_table(data)
-    (i, _), = bold
-    assert table.iloc[i]["controller"] == "sumo-acc"  # what the reach time alone says
+    assert cells["a"] == "2.45 / never" and cells["b"] == "2.94 / never"
+    ((i, _),) = bold
+    assert table.iloc[i]["controller"] == "a"
+
+
+def test_braking_beyond_the_input_bound_is_named() -> None:
+    """-9 m/s^2 (SUMO's ACC at its emergency deceleration, as measured in the paper
+    study's SUMO runs) against (u_max + F_r(27)) / M = 2.64 m/s^2 for the QPs."""
+    data = _report_data({"sumo-acc": [(0, 27.0), (0.5, 22.5), (1.0, 22.0)],
+                         "paper": [(0, 27.0), (3.0, 22.0)]})  # fmt: skip
+    data.metrics["max_decel"] = [9.0, 2.6]
+    bound = (P.u_max + P.drag(27.0)) / P.M
+    assert bound == pytest.approx(2.644, abs=1e-3)
+    (line,) = beyond_input_bound(data)
+    assert line.startswith("sumo-acc braked at up to 9 m/s^2") and f"{bound:.3g}" in line
+    data.metrics["max_decel"] = [bound * 1.004, 2.6]  # within the 0.5 % margin
+    assert beyond_input_bound(data) == []

@@ -10,9 +10,10 @@ and writes
 
 Contents, first screen first: the run count and the vehicle parameters of the runs
 (resolved from each run's own scenario: v_d, tau_d, u_max, M); a compact table per
-controller (counts and extremes, units in the headers, :mod:`.report_tables`); the settle
-time of v_d (from then on within tol) per controller and start speed, with the first
-reach beside it (the fastest settling collision-free run in bold);
+controller (counts and extremes, units in the headers, :mod:`.report_tables`); the first
+reach and the settle time of v_d (from then on within tol) per controller and start
+speed (the fastest collision-free run in bold), and which controllers braked harder than
+the input bound allows;
 the paper's claims, only those about controllers the folder holds, each judged from
 like-for-like runs (:mod:`.report_claims`); the input chattering near v_d, measured;
 then the figures (:mod:`.report_figures`), each with a sentence: every controller at
@@ -41,6 +42,7 @@ from acc_sumo.batch.report_figures import (
     time_figures,
 )
 from acc_sumo.batch.report_tables import (
+    beyond_input_bound,
     compact_table,
     fmt,
     measured,
@@ -60,11 +62,12 @@ _NETWORK_TEXT = (
     "the seeds; travel and time-loss means over arrived trips, energy per km driven."
 )
 _SETTLE_TEXT = (
-    "Settle time of v_d [s] per start: the time from which |v_f - v_d| < tol holds to the "
-    "end of the run (settle_time_s); in brackets, where it differs, the first time "
-    "|v_f - v_d| < tol (reach_time_s), which a speed merely passing v_d also has (e.g. "
-    "braking through it from above and undershooting). Bold: the fastest settling run "
-    "without a collision at that start; 'never': not settled within the horizon."
+    "Per start, 'first / settle' [s]: the first time |v_f - v_d| < tol (reach_time_s), "
+    "which a speed merely passing v_d also has (braking through it from above, say), and "
+    "the time from which |v_f - v_d| < tol holds to the end of the run (settle_time_s); "
+    "'never': not within the horizon (behind a slower lead every safe follower must "
+    "leave v_d, so none settles). Bold: the collision-free run that settled first at that "
+    "start; where none settled, the one that first reached v_d first."
 )
 _CHATTER_TEXT = (
     "Input chattering near v_d. The goal row of the paper's QP for V = (v_f - v_d)^2 has "
@@ -170,9 +173,13 @@ def write_report(out_dir: Path | str, *, overlay: float | None = None) -> tuple[
                "run without a collision at that start; 'never': not within the horizon. "
                "These metrics predate the settle time: a speed passing v_d counts as "
                "reaching it.")  # fmt: skip
-        sections.append((head + (" (settle time; first reach in brackets)" if settle else ""),
-                         f"<p>{txt}</p>" + table_html(reach, "reach", bold=bold),
-                         txt + "\n\n" + table_md(reach)))  # fmt: skip
+        hard = beyond_input_bound(data)
+        items = "".join(f"<li>{html.escape(x)}</li>" for x in hard)
+        sections.append((head + (" (first reach / settle time [s])" if settle else ""),
+                         f"<p>{txt}</p>" + table_html(reach, "reach", bold=bold)
+                         + (f"<ul>{items}</ul>" if hard else ""),
+                         txt + "\n\n" + table_md(reach)
+                         + "".join(f"\n\n- {x}" for x in hard)))  # fmt: skip
     if found:
         hd = "<tr><th>claim</th><th>measured</th><th>verdict</th></tr>"
         body = "".join(f"<tr><td>{html.escape(c)}</td><td>{html.escape(m)}</td>"

@@ -6,9 +6,11 @@
   each aggregated as :data:`acc_sumo.acc.schema.SUMMARY_COLUMNS` defines it and headed
   with its unit from :func:`acc_sumo.acc.schema.summary_unit`. Means are not pooled
   over start speeds here: they are per start in :func:`reach_table`.
-- :func:`reach_table`: settle time of v_d [s] (from then on within tol to the end) per
-  controller and start (first numeric axis), the first reach beside it where it differs,
-  a collision written as such, the fastest settling run without a collision in bold.
+- :func:`reach_table`: first reach and settle time of v_d [s] (from then on within tol to
+  the end) per controller and start (first numeric axis), a collision written as such,
+  the fastest collision-free run in bold (by settle time; by first reach where none
+  settled); :func:`beyond_input_bound` names the controllers that braked harder than
+  the paper's input bound allows (whose fast reach from above comes from that).
 - :func:`table_html` / :func:`table_md`: any table, cells by :func:`cell`; every HTML
   table sits in a horizontal scroll container, so a wide one never widens the page.
 """
@@ -26,7 +28,8 @@ from acc_sumo.acc.schema import SUMMARY_COLUMNS, summary_unit
 from acc_sumo.batch.report_data import ReportData
 from acc_sumo.batch.report_figures import axis_label
 
-__all__ = ["COMPACT", "cell", "compact_table", "fmt", "reach_table", "table_html", "table_md"]
+__all__ = ["COMPACT", "beyond_input_bound", "cell", "compact_table", "fmt", "reach_table",
+           "table_html", "table_md"]  # fmt: skip
 
 #: the compact table's columns (summary columns) and their short headers
 COMPACT: dict[str, str] = {
@@ -109,17 +112,17 @@ def compact_table(data: ReportData) -> pd.DataFrame:
 
 
 def reach_table(data: ReportData) -> tuple[pd.DataFrame, set[tuple[int, int]]]:
-    """Settle time of v_d [s] per controller (rows) and start (columns), the first reach
-    beside it; the (row, column) cells of the fastest settling run without a collision
-    per column (for bold).
+    """First reach and settle time of v_d [s] per controller (rows) and start (columns);
+    the (row, column) cells of the fastest collision-free run per column (for bold).
 
-    A cell reads ``"7.3 (first 2.45)"``: ``settle_time_s`` (from then on
-    ``|v_f - v_d| < tol`` to the end of the run) and ``reach_time_s`` (the first time
-    within tol) when they differ; ``"never (first 2.45)"`` for a speed that passed v_d
-    but did not stay; a collision is written as such. Several vehicles in a cell (seeds,
-    platoons): the slowest. The fastest is judged on the settle time, so that a
-    controller that only passes v_d (SUMO's ACC braking from above) is not the fastest.
-    Metrics written before ``settle_time_s`` existed: the reach time alone.
+    A cell reads ``"first / settle"``, e.g. ``"2.45 / 7.3"``: ``reach_time_s``, the first
+    time with ``|v_f - v_d| < tol`` (a speed merely passing v_d has one), and
+    ``settle_time_s``, the time from which ``|v_f - v_d| < tol`` holds to the end of the
+    run; ``never`` for either that did not happen; a collision is written as such.
+    Several vehicles in a cell (seeds, platoons): the slowest. The fastest of a column
+    is the collision-free run that settled first; where none settled (behind a slower
+    lead every safe follower must leave v_d before the end), the one that first reached
+    v_d first. Metrics written before ``settle_time_s`` existed: the reach time alone.
     """
     m = measured(data)
     num = [c for c in data.numeric_axes if c in m.columns]
@@ -132,7 +135,15 @@ def reach_table(data: ReportData) -> tuple[pd.DataFrame, set[tuple[int, int]]]:
     rows, best = [], set()
     cols = sorted(m[col].unique()) if col else [None]
     groups = list(m.groupby(keys, sort=False))
-    values = np.full((len(groups), len(cols)), np.nan)
+    # rank 0: settle times, rank 1: first reach, of collision-free cells (NaN: none)
+    ranks = np.full((2, len(groups), len(cols)), np.nan)
+
+    def slowest(t: pd.Series) -> float:
+        return math.nan if t.isna().any() else float(t.max())
+
+    def word(x: float) -> str:
+        return "never" if math.isnan(x) else cell(x)
+
     for i, (key, g) in enumerate(groups):
         kt = key if isinstance(key, tuple) else (key,)
         row = dict(zip(keys, kt, strict=True))
@@ -142,28 +153,54 @@ def reach_table(data: ReportData) -> tuple[pd.DataFrame, set[tuple[int, int]]]:
             if h.empty:
                 row[name] = ""
                 continue
-            first = h["reach_time_s"].astype(float)
-            t = h["settle_time_s"].astype(float) if settle else first
-            text = "never" if t.isna().any() else cell(float(t.max()))
-            if settle and not first.isna().all():
-                f = float(first.max())  # the slowest vehicle's first reach (NaN skipped)
-                if t.isna().any() or not math.isclose(f, float(t.max())):
-                    text += f" (first {cell(f)})"
+            first = slowest(h["reach_time_s"].astype(float))
+            last = slowest(h["settle_time_s"].astype(float)) if settle else math.nan
+            text = f"{word(first)} / {word(last)}" if settle else word(first)
             if h["_hit"].any():
                 tc = h.get("collision_time_s", pd.Series([math.nan])).astype(float).min()
                 text += f" (collided at {cell(tc)} s)" if not math.isnan(tc) else " (collided)"
-            elif not t.isna().any():
-                values[i, j] = float(t.max())
+            else:
+                ranks[:, i, j] = last, first
             row[name] = text
         rows.append(row)
     for j in range(len(cols)):
-        if not np.isnan(values[:, j]).all():
-            fastest = np.nanmin(values[:, j])
-            best |= {(i, j) for i in range(len(groups)) if values[i, j] == fastest}
+        for r in ranks[:, :, j]:  # settle times first; first reach where none settled
+            if not np.isnan(r).all():
+                best |= {(i, j) for i in range(len(groups)) if r[i] == np.nanmin(r)}
+                break
     table = pd.DataFrame(rows)
     if col:
         table.columns = [*keys, *[f"{axis_label(data, col)} = {v:g}" for v in cols]]
     return table, {(i, j + len(keys)) for i, j in best}
+
+
+def beyond_input_bound(data: ReportData) -> list[str]:
+    """Sentences naming each controller whose largest deceleration exceeds what the
+    paper's input bound allows, ``(u_max + F_r(v)) / M`` [m/s^2] (F_r at the fastest
+    speed of its runs, where it is largest; 0.5 % margin): a reach time won by braking
+    harder than a QP controller may (SUMO's ACC, whose braking SUMO decides) is said to
+    be so."""
+    m = measured(data)
+    if m.empty or "max_decel" not in m.columns:
+        return []
+    out = []
+    for ctrl, g in m.groupby("controller", sort=False):
+        ps = [data.params[str(r)] for r in g["run_id"].unique() if str(r) in data.params]
+        if not ps:
+            continue
+        tr = data.traces
+        v = (tr.loc[tr["run_id"].isin(g["run_id"]), "v_f"].to_numpy(float)
+             if "v_f" in tr.columns else np.zeros(0))  # fmt: skip
+        if not np.isfinite(v).any():  # no trace: F_r unknown, nothing said
+            continue
+        vmax = float(np.nanmax(v))
+        brake = max((p.u_max + p.drag(vmax)) / p.M for p in ps)
+        got = float(g["max_decel"].astype(float).max())
+        if got > 1.005 * brake:
+            out.append(f"{ctrl} braked at up to {got:.3g} m/s^2 (max_decel), beyond the "
+                       f"{brake:.3g} m/s^2 that the input bound u_max and F_r(v) allow a "
+                       "QP controller: a reach from above is faster for that reason.")
+    return out
 
 
 def table_html(df: pd.DataFrame, cls: str, *, bold: set[tuple[int, int]] | None = None,
