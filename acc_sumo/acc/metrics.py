@@ -22,6 +22,13 @@ its leader left the network is flagged, never silently measured as if whole);
 :func:`summarise` aggregates rows over runs as :data:`acc_sumo.acc.schema.SUMMARY_COLUMNS`
 says.
 
+Reaching v_d: ``reach_time_s`` is the first step with ``|v_f - v_d| < reach_tol``, so a
+speed that merely passes v_d (braking through it from above, say) has one;
+``settle_time_s`` is the first step from which ``|v_f - v_d| < reach_tol`` holds to the
+end of the measured run (NaN, ``settled`` False, when the last step is outside: behind a
+slower lead a safe follower must leave v_d, so it never settles there);
+``time_near_v_d_s`` is the time spent within the band in all.
+
 For vehicles driven by SUMO (its ACC model) there is no QP force; ``u`` is then the force
 the paper's model needs for the acceleration SUMO applied, ``u = M a + F_r(v_f)``.
 """
