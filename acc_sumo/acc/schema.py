@@ -175,7 +175,8 @@ TRACE_COLUMNS: Mapping[str, Column] = MappingProxyType({
         "-",
         "string",
         "what the controller's safety row saw: 'leader', 'none', or a stop target "
-        "('red', 'yellow', 'yield') where that was more binding; '' without a controller",
+        "('red', 'yellow', 'yield', 'lane_end', 'merge') where that was more binding; "
+        "'' without a controller",
     ),
     "h_barrier": _f("m", "the controller's own safety function (paper sign, <= 0 safe)"),
     "collided": Column(

@@ -241,6 +241,7 @@ class SumoBridge:
         self._lane_len: dict[str, float] = {}
         self._length: dict[str, float] = {}
         self._lane_to: dict[str, frozenset[str]] = {}
+        self._lane_count: dict[str, int] = {}
         self._meets: dict[str, bool] = {}
         self._tls_links: dict[tuple[str, str], tuple[str, int]] | None = None
         self._paths: dict[str, tuple[str, ...]] = {}
@@ -417,6 +418,10 @@ class SumoBridge:
     def vehicle_ids(self) -> tuple[str, ...]:
         """Ids of the vehicles currently in the network."""
         return tuple(self._call("vehicle.getIDList", libsumo.vehicle.getIDList))
+
+    def vehicle_count(self) -> int:
+        """Number of vehicles in the network now."""
+        return int(self._call("vehicle.getIDCount", libsumo.vehicle.getIDCount))
 
     def pending_ids(self) -> tuple[str, ...]:
         """Ids of vehicles due to depart but not yet inserted (insertion blocked)."""
@@ -652,6 +657,32 @@ class SumoBridge:
             got = frozenset(str(k[0]).rpartition("_")[0] for k in links)
             self._lane_to[lane_id] = got
         return got
+
+    def lane_count(self, edge_id: str) -> int:
+        """Number of lanes of edge ``edge_id`` (cached)."""
+        got = self._lane_count.get(edge_id)
+        if got is None:
+            got = self._lane_count[edge_id] = int(
+                self._call("edge.getLaneNumber", libsumo.edge.getLaneNumber, edge_id)
+            )
+        return got
+
+    def reroute_from_lane(self, veh_id: str, lane_id: str) -> tuple[str, ...] | None:
+        """Give ``veh_id`` (on lane ``lane_id`` of a normal edge) the fastest route to
+        its destination that goes on by a link of that lane (``simulation.findRoute``
+        from each edge the lane leads to); returns the new route, None if there is none
+        (the route is then left as it was)."""
+        edge = lane_id.rpartition("_")[0]
+        dest = self.route_edges(veh_id)[-1]
+        best: tuple[float, tuple[str, ...]] | None = None
+        for nxt in sorted(self.lane_leads_to(lane_id)):
+            r = self._call("simulation.findRoute", libsumo.simulation.findRoute, nxt, dest)
+            if r.edges and (best is None or r.travelTime < best[0]):
+                best = (float(r.travelTime), (edge, *map(str, r.edges)))
+        if best is None:
+            return None
+        self._call("vehicle.setRoute", libsumo.vehicle.setRoute, veh_id, list(best[1]))
+        return best[1]
 
     def lane_meets_others(self, lane_id: str) -> bool:
         """True when the junction at the end of ``lane_id`` (or the junction an internal

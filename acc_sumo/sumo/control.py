@@ -70,7 +70,8 @@ class ControlOutput:
     error: str | None = None
     failed: tuple[str, ...] = ()
     #: what each controlled vehicle's safety row saw: "leader", "none" (no leader, no
-    #: stop), or the stop target's kind ("red", "yellow", "yield"); "" for the others
+    #: stop), or the stop target's kind ("red", "yellow", "yield", "lane_end", "merge");
+    #: "" for the others
     obstacle: list[str] | None = None
 
 

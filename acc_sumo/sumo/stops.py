@@ -45,7 +45,9 @@ Where a stop target comes from (per controlled vehicle and step):
   SUMO (speed-mode bit 3);
 - **the end of the lane** where the lane has no link to the route's next edge (the
   vehicle must change lanes first; SUMO's lane changer does that, and would otherwise
-  stop the vehicle dead at the lane's end): kind ``lane_end``.
+  stop the vehicle dead at the lane's end): kind ``lane_end``; the nearest controlled
+  vehicle behind it on the lane it must change to lets it in (kind ``merge``), and one
+  that has stood there REROUTE_AFTER_S takes a detour (:mod:`.merging`).
 
 Checks after every step (events): ``red_light`` (a controlled vehicle's front bumper
 crossed a stop line whose link was red, ``r`` or ``u``, during the step: a violation,
@@ -72,6 +74,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from acc_sumo.sumo.bridge import JunctionFoe, SumoBridge
+from acc_sumo.sumo.merging import LaneEnds, target_lane
 from acc_sumo.sumo.trace import EventLog
 
 __all__ = [
@@ -190,6 +193,8 @@ class StopLines:
         #: vehicles a light stopped at the last step: their light is read again, however
         #: slow they have become (their reach shrinks with their speed)
         self.held: set[str] = set()
+        self.lane_ends = LaneEnds(sim, ev)
+        self._xfoes: dict[str, tuple[tuple[str, float, float, float], ...]] = {}
         #: vehicle -> (junction, time [s]) when it entered the junction it is inside
         self.entered: dict[str, tuple[str, float]] = {}
         #: vehicle -> (foe, rule) behind its "yield" target of the last step (diagnostics)
@@ -204,6 +209,7 @@ class StopLines:
             self.held.discard(v)
             self.reason.pop(v, None)
             self.entered.pop(v, None)
+        self.lane_ends.forget(vids)
 
     def _next_edge(self, vid: str, lane: str) -> str | None:
         """The edge after ``lane``'s on ``vid``'s route, asked once per edge it drives
@@ -277,7 +283,13 @@ class StopLines:
                     continue  # committed at its yellow: it goes on
                 D[i], kind[i] = d_stop, "red"
         self.held = {ids[i] for i in range(n) if kind[i]}
-        zone = self._right_of_way(ids, v, b, dt, lanes, end, reach, D, kind)
+        zone, needers = self._right_of_way(ids, v, b, dt, lanes, end, reach, D, kind)
+        if needers:
+            self.lane_ends.let_in(ids, lanes, pos, v, b, dt, needers, D, kind, self.reason)
+            for vid in self.lane_ends.detour(t, ids, v, lanes, needers):
+                self._next.pop(vid, None)
+        elif self.lane_ends.since:
+            self.lane_ends.since.clear()
         return StopView(D, kind, lanes, zone)
 
     def _entries(
@@ -340,12 +352,14 @@ class StopLines:
         reach: np.ndarray,
         D: np.ndarray,
         kind: list[str],
-    ) -> np.ndarray:
+    ) -> tuple[np.ndarray, list[tuple[int, str]]]:
         """Yield targets at the conflict areas of the junctions ahead (see the module
         docstring): a foe is inside the area, or it has the right of way and reaches the
         area before this vehicle could have cleared it; returns which vehicles are in a
-        junction zone (inside a junction, or the end of the lane within reach)."""
+        junction zone (inside a junction, or the end of the lane within reach), and the
+        vehicles whose lane does not lead on, with the lane they must change to."""
         sim = self.sim
+        needers: list[tuple[int, str]] = []
         meets = [sim.lane_meets_others(ln) if ln else False for ln in lanes]
         zone = np.array(
             [ln.startswith(":") and m for ln, m in zip(lanes, meets, strict=True)], dtype=bool
@@ -355,22 +369,24 @@ class StopLines:
             if end[i] > reach[i]:
                 continue
             zone[i] = True
-            if kind[i]:
-                continue
             nxt = self._next_edge(ids[i], lanes[i])
-            if nxt is not None and nxt not in sim.lane_leads_to(lanes[i]):
-                d_stop = end[i] - STOP_LINE_MARGIN_M  # the lane does not lead on
-                if can_stop(v[i], d_stop, b[i], dt):
-                    D[i], kind[i] = d_stop, "lane_end"
+            if nxt is None or nxt in sim.lane_leads_to(lanes[i]):
+                continue
+            tg = target_lane(sim, lanes[i], nxt)  # the lane does not lead on
+            if tg is not None:
+                needers.append((i, tg))
+            d_stop = end[i] - STOP_LINE_MARGIN_M
+            if d_stop < D[i] and can_stop(v[i], d_stop, b[i], dt):
+                D[i], kind[i] = d_stop, "lane_end"
         near = set(np.flatnonzero(zone).tolist())
         if not near:
-            return zone
-        self._inside(ids, v, b, dt, lanes, end, sorted(near), D, kind)
+            return zone, needers
+        self._inside(ids, v, b, dt, lanes, end, reach, sorted(near), D, kind)
         foes = {i: sim.junction_foes(ids[i], reach[i]) for i in sorted(near)}
         _mirror(foes, ids)
         uniq = sorted({f.foe for fs in foes.values() for f in fs})
         if not uniq:
-            return zone
+            return zone, needers
         v_of = dict(zip(uniq, sim.speeds(uniq).tolist(), strict=True))
         for i, fs in foes.items():
             L_ego = sim.length(ids[i])
@@ -396,7 +412,7 @@ class StopLines:
             if np.isfinite(best) and best < D[i]:
                 D[i], kind[i] = best, "yield"
                 self.reason[ids[i]] = why
-        return zone
+        return zone, needers
 
     def _inside(
         self,
@@ -406,6 +422,7 @@ class StopLines:
         dt: float,
         lanes: list[str],
         end: np.ndarray,
+        reach: np.ndarray,
         near: list[int],
         D: np.ndarray,
         kind: list[str],
@@ -442,15 +459,27 @@ class StopLines:
                 start, offset = via, float(end[i])
             legs = []
             for piece in sim.internal_path(start):
+                if offset > reach[i]:
+                    break  # crossings beyond reach are looked at in a later step
                 legs.append((piece, offset))
                 offset += sim.lane_length(piece)
             paths[i] = legs
         on_lane: dict[str, tuple[str, ...]] = {}
-        for legs in paths.values():
-            for piece, _ in legs:
-                for f, *_ in sim.crossing_foes(piece):
-                    if f not in on_lane:
-                        on_lane[f] = sim.lane_vehicles(f)
+        if sim.vehicle_count() == len(ids):  # every vehicle is controlled: lanes known
+            grouped: dict[str, list[str]] = {}
+            for vid, ln in zip(ids, lanes, strict=True):
+                if ln.startswith(":"):
+                    grouped.setdefault(ln, []).append(vid)
+            for legs in paths.values():
+                for piece, _ in legs:
+                    for f, *_ in self._foes(piece):
+                        on_lane[f] = tuple(grouped.get(f, ()))
+        else:
+            for legs in paths.values():
+                for piece, _ in legs:
+                    for f, *_ in self._foes(piece):
+                        if f not in on_lane:
+                            on_lane[f] = sim.lane_vehicles(f)
         uniq = sorted({x for vs in on_lane.values() for x in vs})
         if not uniq:
             return
@@ -463,8 +492,7 @@ class StopLines:
             L_me = sim.length(me)
             me_in = ent.get(me)
             for piece, offset in legs:
-                for f, s_me, s_f, sin in sim.crossing_foes(piece):
-                    clear = crossing_clearance(sin)
+                for f, s_me, s_f, clear in self._foes(piece):
                     d_me = offset + s_me
                     if d_me <= 0.0:
                         continue  # its front is past this crossing
@@ -497,6 +525,17 @@ class StopLines:
             if np.isfinite(best) and best < D[i] and can_stop(v[i], best, b[i], dt):
                 D[i], kind[i] = best, "yield"
                 self.reason[me] = why
+
+    def _foes(self, piece: str) -> tuple[tuple[str, float, float, float], ...]:
+        """The crossing foes of internal lane ``piece`` (``bridge.crossing_foes``) with
+        the clearance of each crossing in place of its sine (cached)."""
+        got = self._xfoes.get(piece)
+        if got is None:
+            got = self._xfoes[piece] = tuple(
+                (f, s_me, s_f, crossing_clearance(sin))
+                for f, s_me, s_f, sin in self.sim.crossing_foes(piece)
+            )
+        return got
 
     def _crossings(
         self,
