@@ -146,3 +146,19 @@ def test_collision_is_reported(routes: Path) -> None:
         assert seen and seen[0].collider == "f" and seen[0].victim == "lead"
         # (18 - 10) m/s closing over 150 m: contact after 18.75 s
         assert b.time == pytest.approx(0.1 + 18.8, abs=0.11)
+
+
+def test_paths_merge_where_their_last_pieces_end() -> None:
+    """A left turn waits at an internal junction (its path :C0_3_0 then :C0_16_0 onto
+    C0D0_1); the straight path :C0_13_1 ends on the same lane. They merge at the end of
+    :C0_16_0, not at the waiting point (the end of :C0_3_0, 7 m from the straight path:
+    the wrong merge point made both wait for each other in the city grid)."""
+    net = Path(__file__).resolve().parents[1] / "experiments" / "city_grid" / "grid.net.xml"
+    with SumoBridge(net, step_length=0.1) as sim:
+        assert sim.internal_path(":C0_3_0") == (":C0_3_0", ":C0_16_0")
+        first = {f: (s, t) for f, s, t, _ in sim.crossing_foes(":C0_3_0")}
+        last = {f: (s, t) for f, s, t, _ in sim.crossing_foes(":C0_16_0")}
+        assert ":C0_13_1" not in first
+        s, t = last[":C0_13_1"]
+        assert s == pytest.approx(sim.lane_length(":C0_16_0"), abs=0.05)
+        assert t == pytest.approx(sim.lane_length(":C0_13_1"), abs=0.05)

@@ -635,11 +635,15 @@ class SumoBridge:
         return got
 
     def _successor(self, lane_id: str) -> str:
-        """The lane an internal lane's path leaves its junction onto ("" if none)."""
+        """The lane an internal lane leads onto ("" if none): for the first piece of a
+        path with an internal junction (a left turn's waiting point) that is the next
+        internal piece, so two paths merge only where their last pieces end."""
         if not lane_id.startswith(":"):
             return lane_id
-        links = self._call("lane.getLinks", libsumo.lane.getLinks, self.internal_path(lane_id)[-1])
-        return str(links[0][0]) if links else ""
+        links = self._call("lane.getLinks", libsumo.lane.getLinks, lane_id)
+        if not links:
+            return ""
+        return str(links[0][4] or links[0][0])  # the next internal piece, else the exit
 
     def lane_vehicles(self, lane_id: str) -> tuple[str, ...]:
         """Vehicles on ``lane_id`` now (``lane.getLastStepVehicleIDs``)."""

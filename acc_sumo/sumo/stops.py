@@ -112,6 +112,8 @@ CROSSING_CLEARANCE_M = 2.5
 CAR_WIDTH_M = 2.2
 #: [m] the most a car keeps clear of a crossing path (paths that cross at a shallow angle)
 MAX_CROSSING_CLEARANCE_M = 12.0
+#: [m] the side clearance two crossing cars keep at the least (deadlock breaking)
+BODY_MARGIN_M = 0.3
 #: [m/s] arrival times at a crossing inside a junction use at least this speed
 MIN_ARRIVAL_SPEED = 0.5
 #: [m/s] a foe slower than this is not coming (it waits, e.g. at its red light)
@@ -135,6 +137,19 @@ def crossing_clearance(sin_angle: float) -> float:
     if sin_angle <= 0.0:
         return MAX_CROSSING_CLEARANCE_M
     return min(MAX_CROSSING_CLEARANCE_M, max(CROSSING_CLEARANCE_M, CAR_WIDTH_M / sin_angle))
+
+
+def body_clearance(sin_angle: float) -> float:
+    """[m] how far short of where two centre lines cross (at an angle with sine
+    ``sin_angle``) a car's front must stand for its front corners to be
+    ``BODY_MARGIN_M`` clear of the side of a car passing on the other path:
+    ``(w/2 + (w/2) |cos| + margin) / sin`` with ``w = CAR_WIDTH_M - 0.4`` (1.8 m cars);
+    below :func:`crossing_clearance`, which is kept where nobody must wait."""
+    if sin_angle <= 0.0:
+        return math.inf
+    half = (CAR_WIDTH_M - 0.4) / 2.0
+    cos = math.sqrt(max(0.0, 1.0 - sin_angle * sin_angle))
+    return (half + half * cos + BODY_MARGIN_M) / sin_angle
 
 
 def clear_time(dist: float, v: float, a: float = CLEAR_ACCEL) -> float:
@@ -194,7 +209,7 @@ class StopLines:
         #: slow they have become (their reach shrinks with their speed)
         self.held: set[str] = set()
         self.lane_ends = LaneEnds(sim, ev)
-        self._xfoes: dict[str, tuple[tuple[str, float, float, float], ...]] = {}
+        self._xfoes: dict[str, tuple[tuple[str, float, float, float, float], ...]] = {}
         #: vehicle -> (junction, time [s]) when it entered the junction it is inside
         self.entered: dict[str, tuple[str, float]] = {}
         #: vehicle -> (foe, rule) behind its "yield" target of the last step (diagnostics)
@@ -492,7 +507,7 @@ class StopLines:
             L_me = sim.length(me)
             me_in = ent.get(me)
             for piece, offset in legs:
-                for f, s_me, s_f, clear in self._foes(piece):
+                for f, s_me, s_f, clear, body in self._foes(piece):
                     d_me = offset + s_me
                     if d_me <= 0.0:
                         continue  # its front is past this crossing
@@ -519,6 +534,14 @@ class StopLines:
                                     continue
                         elif q_of[foe] - sim.length(foe) >= s_f + clear:
                             continue  # its rear has cleared the crossing
+                        elif d_f > body and v_of[foe] < MOVING_SPEED:
+                            # it stands short of our path (its front corners clear of
+                            # our side): of two controlled cars inside, the first in goes
+                            foe_in = ent.get(foe)
+                            if (me_in is not None and foe_in is not None
+                                    and foe_in[0] == me_in[0]
+                                    and (foe_in[1], foe) > (me_in[1], me)):  # fmt: skip
+                                continue
                         if d_me - clear < best:
                             best = d_me - clear
                             why = (foe, "crossing " + ("first" if d_f > clear else "occupied"))
@@ -526,13 +549,14 @@ class StopLines:
                 D[i], kind[i] = best, "yield"
                 self.reason[me] = why
 
-    def _foes(self, piece: str) -> tuple[tuple[str, float, float, float], ...]:
-        """The crossing foes of internal lane ``piece`` (``bridge.crossing_foes``) with
-        the clearance of each crossing in place of its sine (cached)."""
+    def _foes(self, piece: str) -> tuple[tuple[str, float, float, float, float], ...]:
+        """The crossing foes of internal lane ``piece`` (``bridge.crossing_foes``), each
+        ``(foe lane, s_ego, s_foe, clearance, body)`` with, in place of the sine, the
+        clearance kept (:func:`crossing_clearance`) and :func:`body_clearance` (cached)."""
         got = self._xfoes.get(piece)
         if got is None:
             got = self._xfoes[piece] = tuple(
-                (f, s_me, s_f, crossing_clearance(sin))
+                (f, s_me, s_f, crossing_clearance(sin), body_clearance(sin))
                 for f, s_me, s_f, sin in self.sim.crossing_foes(piece)
             )
         return got
