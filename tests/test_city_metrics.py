@@ -20,6 +20,7 @@ EVENTS = pd.DataFrame(
         (2.5, "c", "collision", "b", 0.5, "where=lane; collider_controlled=False"),
         (3.0, "c", "teleport", "", math.nan, "controlled=False"),
         (3.1, "a", "yellow_pass", "J2", 9.0, "speed"),
+        (4.0, "b", "reroute", "E2", 20.0, "time it stood [s]"),
     ],
     columns=["time", "vehicle", "kind", "other", "value", "detail"],
 )
@@ -34,6 +35,7 @@ def test_vehicle_event_metrics_count_by_hand() -> None:
     assert m["b"]["collisions"] == 2 and m["b"]["junction_collisions"] == 1
     assert m["c"]["collisions"] == 1 and m["c"]["teleports"] == 1
     assert m["c"]["junction_collisions"] == 0
+    assert m["b"]["reroutes"] == 1 and m["a"]["reroutes"] == 0
     assert vehicle_event_metrics(EVENTS.iloc[0:0]) == {}
     assert no_events()["overrides"] == 0
 
@@ -51,6 +53,7 @@ def test_run_totals_count_each_contact_once_per_role() -> None:
     assert tot["sumo"]["collisions"] == 1 and tot["sumo"]["teleports"] == 1
     assert tot["controlled"]["red_lights"] == 1 and tot["controlled"]["overrides"] == 2
     assert tot["controlled"]["throughput_veh_per_h"] == 2.0
+    assert tot["controlled"]["reroutes"] == 1 and tot["sumo"]["reroutes"] == 0
     assert math.isnan(run_totals(rows, 3600.0)[0]["collisions"])  # no events: unknown
 
 

@@ -95,7 +95,7 @@ def test_inside_from_the_start_and_a_late_last_exit() -> None:
 
 
 def test_settle_time_has_its_unit_and_is_summarised_per_start() -> None:
-    assert METRICS_VERSION == 5  # bumped with the new columns: old runs are re-measured
+    assert METRICS_VERSION >= 5  # bumped with the new columns: old runs are re-measured
     assert METRIC_COLUMNS["settle_time_s"].unit == "s"
     assert METRIC_COLUMNS["settled"].dtype == "bool"
     assert summary_unit("settle_time_s_mean") == "s" and summary_unit("settled") == "count"

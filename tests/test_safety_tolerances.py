@@ -41,7 +41,7 @@ class ConstantForce:
 
 def test_tolerances_are_documented_constants() -> None:
     assert CONTACT_TOL_M == 1e-6 and SAFE_SET_TOL_M == 1e-6 and STANDSTILL_SPEED == 0.01
-    assert METRICS_VERSION == 5
+    assert METRICS_VERSION == 6
     for col in ("touching", "touching_time_s", "left_network_s", "complete"):
         assert col in METRIC_COLUMNS
     assert METRIC_COLUMNS["touching_time_s"].unit == "s"

@@ -71,8 +71,8 @@ __all__ = [
 #: (3: contact and safe-set tolerances, touching at standstill, left_network_s, complete;
 #: 4: event counts of a city run (red lights, overrides, lane changes, teleports,
 #: junction collisions) and min_ttc_s; 5: settle_time_s and settled, the time from which
-#: the speed stays near v_d, beside the first reach)
-METRICS_VERSION = 5
+#: the speed stays near v_d, beside the first reach; 6: reroutes)
+METRICS_VERSION = 6
 
 
 def trace_metrics(
@@ -203,6 +203,7 @@ EVENT_COUNTS = {
     "dilemma_passes": "dilemma_pass",
     "overrides": "override",
     "teleports": "teleport",
+    "reroutes": "reroute",
 }
 
 

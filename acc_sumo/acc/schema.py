@@ -299,6 +299,9 @@ METRIC_COLUMNS: Mapping[str, Column] = MappingProxyType({
         "m/s^2", "largest |applied - commanded acceleration| of its overrides (0: none)"
     ),
     "teleports": _m("count", "teleport events of the vehicle (SUMO's jam teleports)", _I),
+    "reroutes": _m(
+        "count", "reroute events: detours from the end of a lane that did not lead on", _I
+    ),
     "safe_exits": _m(
         "count", "safe_exit events of the vehicle (h_S turned > SAFE_SET_TOL_M)", _I
     ),
@@ -406,6 +409,7 @@ SUMMARY_COLUMNS: Mapping[str, tuple[str, str]] = MappingProxyType({
     "overrides": ("overrides", "sum"),
     "override_max_mps2": ("override_max_mps2", "max"),
     "teleports": ("teleports", "sum"),
+    "reroutes": ("reroutes", "sum"),
     "lane_changes": ("lane_changes", "sum"),
     "min_ttc_s": ("min_ttc_s", "min"),
     "energy_a2_mean": ("energy_a2", "mean"),
@@ -469,6 +473,7 @@ NETWORK_COLUMNS: Mapping[str, Column] = MappingProxyType({
     "red_lights": _m("count", "red_light events of controlled vehicles of the role"),
     "overrides": _m("count", "override events of controlled vehicles of the role"),
     "teleports": _m("count", "teleport events of vehicles of the role"),
+    "reroutes": _m("count", "reroute events of controlled vehicles of the role"),
     "left_safe_set": _m("count", "measured vehicles that left the safe set (NaN: none measured)"),
     "min_gap_m": _m("m", "smallest min_gap_m of the measured vehicles (NaN: none measured)"),
 })  # fmt: skip
@@ -480,7 +485,7 @@ NETWORK_SUMMARY_SOURCES: tuple[str, ...] = (
     "n_trips", "n_arrived", "throughput_veh_per_h", "travel_time_mean_s", "time_loss_mean_s",
     "waiting_time_mean_s", "fuel_mg_per_km", "co2_mg_per_km", "electricity_wh_per_km",
     "collided", "left_safe_set", "min_gap_m", "collisions", "junction_collisions",
-    "red_lights", "overrides", "teleports",
+    "red_lights", "overrides", "teleports", "reroutes",
 )  # fmt: skip
 
 

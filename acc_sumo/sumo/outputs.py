@@ -314,7 +314,8 @@ def _per_km(total: float, distance_m: float) -> float:
 def _event_totals(events: pd.DataFrame | None, members: set[str] | None) -> dict[str, float]:
     """Collision, red-light, override and teleport counts of a run's events that involve
     the vehicles ``members`` (None: every vehicle); NaN without events."""
-    keys = ("collisions", "junction_collisions", "red_lights", "overrides", "teleports")
+    keys = ("collisions", "junction_collisions", "red_lights", "overrides", "teleports",
+            "reroutes")  # fmt: skip
     if events is None:
         return {k: math.nan for k in keys}
     veh = events["vehicle"].astype(str)
@@ -329,6 +330,7 @@ def _event_totals(events: pd.DataFrame | None, members: set[str] | None) -> dict
         "red_lights": float(((events["kind"] == "red_light") & mine).sum()),
         "overrides": float(((events["kind"] == "override") & mine).sum()),
         "teleports": float(((events["kind"] == "teleport") & mine).sum()),
+        "reroutes": float(((events["kind"] == "reroute") & mine).sum()),
     }
 
 
