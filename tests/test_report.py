@@ -311,3 +311,27 @@ def test_report_of_a_two_robot_folder(tmp_path: Path, monkeypatch) -> None:
     assert folder_kind(out) == "two_robot"
     assert main(["report", str(out)]) == 0
     assert "Two unicycles" in (out / "report.html").read_text()
+
+
+def test_the_trips_that_did_not_arrive_are_counted_with_their_times() -> None:
+    from types import SimpleNamespace
+
+    from acc_sumo.batch.report_tables import unfinished_table
+
+    m = pd.DataFrame({
+        "run_id": ["r0"] * 4 + ["r1"] * 4, "controller": ["q"] * 8, "share": [1.0] * 8,
+        "role": ["controlled", "controlled", "sumo", "sumo"] * 2,
+        "arrived": [True, False, True, True, False, False, True, True],
+        "teleports": [0, 0, 0, 0, 1, 0, 0, 0],
+        "travel_time_s": [100.0, 900.0, 120.0, 130.0, 500.0, 700.0, 110.0, 90.0],
+        "waiting_time_s": [5.0, 600.0, 2.0, 3.0, 100.0, 300.0, 1.0, 0.0],
+    })  # fmt: skip
+    t = unfinished_table(SimpleNamespace(metrics=m, axes=["share"]))  # type: ignore[arg-type]
+    assert t is not None and len(t) == 1  # the SUMO vehicles all arrived: no row for them
+    row = t.iloc[0]
+    assert row["role"] == "controlled" and row["runs"] == 2 and row["trips"] == 4
+    assert row["not arrived"] == 3 and row["teleported"] == 1
+    assert row["in the network, median [s]"] == 700.0
+    assert row["of it standing, median [s]"] == 300.0
+    everyone = m.assign(arrived=True)
+    assert unfinished_table(SimpleNamespace(metrics=everyone, axes=["share"])) is None  # type: ignore[arg-type]

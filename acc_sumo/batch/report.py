@@ -49,6 +49,7 @@ from acc_sumo.batch.report_tables import (
     reach_table,
     table_html,
     table_md,
+    unfinished_table,
 )
 from acc_sumo.io import atomic_write_text
 
@@ -60,6 +61,11 @@ _NETWORK_TEXT = (
     "From SUMO's tripinfo and emission outputs: per run and role (controlled vehicles, "
     "SUMO's vehicles, all), then the mean and the sample standard deviation (_std) over "
     "the seeds; travel and time-loss means over arrived trips, energy per km driven."
+)
+_UNFINISHED_TEXT = (
+    "Trips still in the network when their run ended (SUMO writes their tripinfo at the "
+    "end: the time since departure and how much of it the vehicle stood), summed over the "
+    "seeds, per role; none was lost otherwise (teleports are counted)."
 )
 _SETTLE_TEXT = (
     "Per start, 'first / settle' [s]: the first time |v_f - v_d| < tol (reach_time_s), "
@@ -212,6 +218,11 @@ def write_report(out_dir: Path | str, *, overlay: float | None = None) -> tuple[
         sections.append((_NETWORK_TITLE, f"<p>{_NETWORK_TEXT}</p>"
                          + table_html(data.network, "network"),
                          _NETWORK_TEXT + "\n\n" + table_md(data.network)))  # fmt: skip
+    left = unfinished_table(data)
+    if left is not None:
+        sections.append(("Trips that did not arrive", f"<p>{_UNFINISHED_TEXT}</p>"
+                         + table_html(left, "unfinished"),
+                         _UNFINISHED_TEXT + "\n\n" + table_md(left)))  # fmt: skip
     if len(failed):
         cols = [c for c in ("run_id", "controller", "error") if c in failed.columns]
         sections.append(("Failed runs", table_html(failed[cols], "failed"),

@@ -29,7 +29,7 @@ from acc_sumo.batch.report_data import ReportData
 from acc_sumo.batch.report_figures import axis_label
 
 __all__ = ["COMPACT", "beyond_input_bound", "cell", "compact_table", "fmt", "reach_table",
-           "table_html", "table_md"]  # fmt: skip
+           "table_html", "table_md", "unfinished_table"]  # fmt: skip
 
 #: the compact table's columns (summary columns) and their short headers
 COMPACT: dict[str, str] = {
@@ -172,6 +172,39 @@ def reach_table(data: ReportData) -> tuple[pd.DataFrame, set[tuple[int, int]]]:
     if col:
         table.columns = [*keys, *[f"{axis_label(data, col)} = {v:g}" for v in cols]]
     return table, {(i, j + len(keys)) for i, j in best}
+
+
+def unfinished_table(data: ReportData) -> pd.DataFrame | None:
+    """The trips that did not arrive before their run ended, per controller, axis values
+    and role, summed over the runs (seeds): how many of how many, how many teleported,
+    and, from SUMO's tripinfo of unfinished trips (``duration``, ``waitingTime`` at the
+    end of the run), the median time they had been in the network and the median time
+    they had stood in it [s]. None where every trip arrived or no tripinfo was read."""
+    m = data.metrics
+    if "arrived" not in m.columns or "role" not in m.columns:
+        return None
+    trips = m[m["arrived"].notna() & m["role"].isin(["controlled", "sumo"])].copy()
+    trips["not_arrived"] = ~_flag(trips["arrived"])
+    if not trips["not_arrived"].any():
+        return None
+    keys = ["controller", *[c for c in data.axes if c in trips.columns], "role"]
+    rows = []
+    for key, g in trips.groupby(keys, sort=False):
+        left = g[g["not_arrived"]]
+        if left.empty:
+            continue
+        kt = key if isinstance(key, tuple) else (key,)
+        tele = left["teleports"].fillna(0).astype(float) > 0 if "teleports" in left else None
+        rows.append({
+            **dict(zip(keys, kt, strict=True)),
+            "runs": g["run_id"].nunique(),
+            "trips": len(g),
+            "not arrived": len(left),
+            "teleported": int(tele.sum()) if tele is not None else 0,
+            "in the network, median [s]": float(left["travel_time_s"].median()),
+            "of it standing, median [s]": float(left["waiting_time_s"].median()),
+        })  # fmt: skip
+    return pd.DataFrame(rows) if rows else None
 
 
 def beyond_input_bound(data: ReportData) -> list[str]:
