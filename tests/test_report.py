@@ -335,3 +335,21 @@ def test_the_trips_that_did_not_arrive_are_counted_with_their_times() -> None:
     assert row["of it standing, median [s]"] == 300.0
     everyone = m.assign(arrived=True)
     assert unfinished_table(SimpleNamespace(metrics=everyone, axes=["share"])) is None  # type: ignore[arg-type]
+
+
+def test_a_report_reads_at_most_the_first_vehicles_of_a_big_trace(tmp_path: Path) -> None:
+    from acc_sumo.batch.report_data import _read_trace
+
+    n = 5
+    df = pd.DataFrame({
+        "time": np.tile(np.arange(n) * 0.1, 4),
+        "vehicle": np.repeat(["c", "a", "s", "b"], n),
+        "driver": np.repeat(["ego", "ego", "sumo", "ego"], n),
+        "v_f": np.arange(4 * n, dtype=float),
+    })  # fmt: skip
+    df.to_parquet(tmp_path / "trace.parquet")
+    tr, total = _read_trace(tmp_path / "trace.parquet", "ego", limit=2)
+    assert total == 3 and list(dict.fromkeys(tr["vehicle"])) == ["c", "a"]  # first to appear
+    assert len(tr) == 2 * n and set(tr["driver"]) == {"ego"}
+    tr, total = _read_trace(tmp_path / "trace.parquet", limit=None)
+    assert total == 4 and len(tr) == 4 * n

@@ -122,11 +122,36 @@ def _force_equivalent(tr: pd.DataFrame, params: Mapping[str, AccParams]) -> pd.D
     return tr
 
 
-def _read_trace(path: Path) -> pd.DataFrame:
+#: a report draws at most this many vehicles of one run (the first to appear in its
+#: trace): a city run traces thousands, whose rows would not fit in memory (a 60-run
+#: penetration study: 20 GB) nor say more in a figure; the metrics cover every vehicle
+MAX_DRAWN_VEHICLES = 12
+
+
+def _read_trace(
+    path: Path, driver: str | None = None, limit: int | None = MAX_DRAWN_VEHICLES
+) -> tuple[pd.DataFrame, int]:
+    """The report's columns of a trace (of ``driver``'s vehicles only, when given), at
+    most ``limit`` vehicles (None: all); also how many vehicles the trace had."""
+    import pyarrow.compute as pc
     import pyarrow.parquet as pq
 
     names = pq.read_schema(str(path)).names
-    return pq.read_table(str(path), columns=[c for c in TRACE_COLS if c in names]).to_pandas()
+    cols = [c for c in TRACE_COLS if c in names]
+    who = pq.read_table(str(path), columns=["vehicle", "driver"])
+    if driver is not None:
+        who = who.filter(pc.equal(who["driver"], driver))
+    order = list(dict.fromkeys(who["vehicle"].to_pylist()))
+    keep = order if limit is None else order[:limit]
+    if not keep:
+        return pd.DataFrame(columns=cols), 0
+    if len(keep) == len(order):
+        tab = pq.read_table(str(path), columns=cols)
+    else:
+        tab = pq.read_table(str(path), columns=cols, filters=[("vehicle", "in", keep)])
+    if driver is not None:
+        tab = tab.filter(pc.equal(tab["driver"], driver))
+    return tab.to_pandas(), len(order)
 
 
 def _experiment(out: Path) -> ReportData:
@@ -140,6 +165,7 @@ def _experiment(out: Path) -> ReportData:
     driver = str(spec.get("controlled", "ego"))
     params: dict[str, AccParams] = {}
     frames = []
+    cut = 0
     for run_id in runs["run_id"]:
         rd = out / "runs" / run_id
         sc = spec.get("scenario", {})
@@ -147,12 +173,16 @@ def _experiment(out: Path) -> ReportData:
             sc = json.loads((rd / "run.json").read_text()).get("scenario", sc)
         params[run_id] = params_of(sc, driver)
         if (rd / "trace.parquet").is_file():
-            df = _read_trace(rd / "trace.parquet")
-            df = df[df["driver"] == driver].copy()
+            df, n_veh = _read_trace(rd / "trace.parquet", driver)
+            cut += n_veh > MAX_DRAWN_VEHICLES
             df["run_id"] = run_id
             frames.append(df)
     traces = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=["run_id"])
     net = out / "network_summary.csv"
+    notes = [] if not cut else [
+        f"{cut} runs traced more than {MAX_DRAWN_VEHICLES} vehicles of driver {driver!r}: the "
+        f"figures draw the first {MAX_DRAWN_VEHICLES} of each (the tables cover all)."
+    ]
     return ReportData(
         kind="experiment",
         title=str(spec.get("name", out.name)),
@@ -164,6 +194,7 @@ def _experiment(out: Path) -> ReportData:
         params=params,
         spec=spec,
         network=pd.read_csv(net) if net.is_file() else None,
+        notes=notes,
     )
 
 
@@ -197,7 +228,7 @@ def _demo(out: Path) -> ReportData:
 def _scenario(out: Path) -> ReportData:
     sc = load_toml(out / "scenario.toml", "scenario") if (out / "scenario.toml").is_file() else {}
     drivers = sc.get("drivers", {}) or {}
-    tr = _read_trace(out / "trace.parquet")
+    tr, _ = _read_trace(out / "trace.parquet", limit=None)
     present = list(dict.fromkeys(tr["driver"].astype(str)))
     ctrl = [d for d in present if drivers.get(d, {}).get("kind") in CONTROLLER_KINDS]
     ctrl = ctrl or [d for d in present if drivers.get(d, {}).get("kind", "").startswith("sumo")]
