@@ -7,7 +7,7 @@ import math
 import pytest
 
 from acc_sumo.sumo.geometry import closest_approach, first_crossing, polyline_length
-from acc_sumo.sumo.stops import (
+from acc_sumo.sumo.junctions import (
     CAR_WIDTH_M,
     CROSSING_CLEARANCE_M,
     MAX_CROSSING_CLEARANCE_M,

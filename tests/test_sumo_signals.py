@@ -19,10 +19,11 @@ import sumolib
 
 from acc_sumo.acc.model import AccParams
 from acc_sumo.io import loads_toml
+from acc_sumo.sumo.junctions import can_stop
 from acc_sumo.sumo.loop import RunResult, run_scenario
 from acc_sumo.sumo.networks import find_netconvert
 from acc_sumo.sumo.scenario import parse_scenario
-from acc_sumo.sumo.stops import STOP_LINE_MARGIN_M, can_stop
+from acc_sumo.sumo.stops import STOP_LINE_MARGIN_M
 
 pytestmark = pytest.mark.sumo
 

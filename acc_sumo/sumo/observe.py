@@ -32,9 +32,10 @@ import numpy as np
 
 from acc_sumo.acc.model import AccParams
 from acc_sumo.sumo.bridge import SumoBridge
+from acc_sumo.sumo.junctions import CROSSING_CLEARANCE_M
 from acc_sumo.sumo.profiles import LeadProfile
 from acc_sumo.sumo.spec import DriverSpec, ScenarioSpec
-from acc_sumo.sumo.stops import CROSSING_CLEARANCE_M, StopLines
+from acc_sumo.sumo.stops import StopLines
 from acc_sumo.sumo.trace import EventLog
 
 __all__ = ["Observation", "Observer", "Roster", "VehicleInfo", "vehicle_info", "vehicle_infos"]

@@ -41,7 +41,8 @@ Where a stop target comes from (per controlled vehicle and step):
   (else it goes on, as SUMO's drivers do). SUMO lists some conflicts only for one of
   the two vehicles (the crossing at a left turn's internal junction appears for the
   straight-on one only), so the conflicts of two controlled vehicles are completed
-  from either's list. Unsignalised stop signs (``s`` links) and pedestrians are left to
+  from either's list. Where its path crosses that of a car already inside the junction:
+  :mod:`.junctions`. Unsignalised stop signs (``s`` links) and pedestrians are left to
   SUMO (speed-mode bit 3);
 - **the end of the lane** where the lane has no link to the route's next edge (the
   vehicle must change lanes first; SUMO's lane changer does that, and would otherwise
@@ -65,15 +66,20 @@ the difference is an ``override`` event (:mod:`.control`).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from acc_sumo.sumo.bridge import JunctionFoe, SumoBridge
+from acc_sumo.sumo.junctions import (
+    FOE_BRAKE,
+    MOVING_SPEED,
+    YIELD_GAP_S,
+    Crossings,
+    can_stop,
+    clear_time,
+)
 from acc_sumo.sumo.merging import LaneEnds, target_lane
 from acc_sumo.sumo.trace import EventLog
 
@@ -84,7 +90,6 @@ __all__ = [
     "STOP_STATES",
     "StopLines",
     "StopView",
-    "can_stop",
 ]
 
 #: signal states a vehicle must stop for (red, red-yellow) or may stop for (yellow)
@@ -96,66 +101,8 @@ RED_STATES = frozenset("ru")
 STOP_LINE_MARGIN_M = 0.1
 #: [m] added to the stopping distance when deciding whether to ask for right of way
 LOOKAHEAD_MARGIN_M = 5.0
-#: [s] a foe with the right of way must arrive this much later than we clear the
-#: conflict area for us to go first
-YIELD_GAP_S = 1.0
-#: [m/s^2] the acceleration assumed for clearing a conflict area (a calm start)
-CLEAR_ACCEL = 1.0
-#: [m/s^2] the braking assumed of a foe that must give way (SUMO's default passenger-car
-#: decel): a foe that can no longer stop before the conflict area with it will not yield
-FOE_BRAKE = 4.5
-#: [m] before a crossing inside a junction a vehicle keeps this clear of another's path
-#: (about a car's width plus a margin; the lanes' centre lines cross at the point)
-CROSSING_CLEARANCE_M = 2.5
-#: [m] the width kept between two crossing cars' centre lines (two half widths of 1.8 m
-#: cars plus 0.4 m)
-CAR_WIDTH_M = 2.2
-#: [m] the most a car keeps clear of a crossing path (paths that cross at a shallow angle)
-MAX_CROSSING_CLEARANCE_M = 12.0
-#: [m] the side clearance two crossing cars keep at the least (deadlock breaking)
-BODY_MARGIN_M = 0.3
-#: [m/s] arrival times at a crossing inside a junction use at least this speed
-MIN_ARRIVAL_SPEED = 0.5
-#: [m/s] a foe slower than this is not coming (it waits, e.g. at its red light)
-MOVING_SPEED = 0.1
 #: [m] a stop line this close (plus one step's travel) counts as crossable in one step
 _CROSS_SLACK_M = 1.0
-
-
-def can_stop(v: ArrayLike, dist: ArrayLike, b: ArrayLike, dt: float) -> Any:
-    """True where a vehicle at speed ``v`` [m/s] stops within ``dist`` [m] braking at
-    ``b`` [m/s^2] from the next step on: ``v dt + v^2 / (2 b) <= dist``."""
-    v, dist, b = np.asarray(v, float), np.asarray(dist, float), np.asarray(b, float)
-    return v * dt + v * v / (2.0 * b) <= dist
-
-
-def crossing_clearance(sin_angle: float) -> float:
-    """[m] along each path, how far from where two centre lines cross at an angle with
-    sine ``sin_angle`` a car keeps clear of the other's path: ``CAR_WIDTH_M / sin``
-    (two half widths, projected onto the path), at least CROSSING_CLEARANCE_M and at
-    most MAX_CROSSING_CLEARANCE_M (near-parallel paths)."""
-    if sin_angle <= 0.0:
-        return MAX_CROSSING_CLEARANCE_M
-    return min(MAX_CROSSING_CLEARANCE_M, max(CROSSING_CLEARANCE_M, CAR_WIDTH_M / sin_angle))
-
-
-def body_clearance(sin_angle: float) -> float:
-    """[m] how far short of where two centre lines cross (at an angle with sine
-    ``sin_angle``) a car's front must stand for its front corners to be
-    ``BODY_MARGIN_M`` clear of the side of a car passing on the other path:
-    ``(w/2 + (w/2) |cos| + margin) / sin`` with ``w = CAR_WIDTH_M - 0.4`` (1.8 m cars);
-    below :func:`crossing_clearance`, which is kept where nobody must wait."""
-    if sin_angle <= 0.0:
-        return math.inf
-    half = (CAR_WIDTH_M - 0.4) / 2.0
-    cos = math.sqrt(max(0.0, 1.0 - sin_angle * sin_angle))
-    return (half + half * cos + BODY_MARGIN_M) / sin_angle
-
-
-def clear_time(dist: float, v: float, a: float = CLEAR_ACCEL) -> float:
-    """Time [s] to cover ``dist`` [m] from speed ``v`` [m/s] accelerating at ``a``:
-    the root of ``v t + a t^2 / 2 = dist``."""
-    return (-v + math.sqrt(v * v + 2.0 * a * max(dist, 0.0))) / a
 
 
 def _mirror(foes: dict[int, list[JunctionFoe]], ids: Sequence[str]) -> None:
@@ -209,11 +156,9 @@ class StopLines:
         #: slow they have become (their reach shrinks with their speed)
         self.held: set[str] = set()
         self.lane_ends = LaneEnds(sim, ev)
-        self._xfoes: dict[str, tuple[tuple[str, float, float, float, float], ...]] = {}
-        #: vehicle -> (junction, time [s]) when it entered the junction it is inside
-        self.entered: dict[str, tuple[str, float]] = {}
         #: vehicle -> (foe, rule) behind its "yield" target of the last step (diagnostics)
         self.reason: dict[str, tuple[str, str]] = {}
+        self.crossings = Crossings(sim, self.reason)  # conflicts inside junctions
 
     def forget(self, vids: Sequence[str]) -> None:
         """Drop the state of vehicles that left."""
@@ -223,7 +168,7 @@ class StopLines:
             self._next.pop(v, None)
             self.held.discard(v)
             self.reason.pop(v, None)
-            self.entered.pop(v, None)
+        self.crossings.forget(vids)
         self.lane_ends.forget(vids)
 
     def _next_edge(self, vid: str, lane: str) -> str | None:
@@ -261,7 +206,7 @@ class StopLines:
             v * dt + v * v / (2.0 * b) + tau_d * v + d0 + LOOKAHEAD_MARGIN_M, self.leader_range
         )
         inside = np.array([ln.startswith(":") for ln in lanes], dtype=bool)
-        self._entries(t, ids, lanes, inside)
+        self.crossings.enter(t, ids, lanes, inside)
         held = np.fromiter((vid in self.held for vid in ids), bool, n)
         ask = np.flatnonzero(inside | (end <= reach) | held).tolist()
         tls = self._lights(ids, lanes, end, ask)
@@ -306,25 +251,6 @@ class StopLines:
         elif self.lane_ends.since:
             self.lane_ends.since.clear()
         return StopView(D, kind, lanes, zone)
-
-    def _entries(
-        self, t: float, ids: Sequence[str], lanes: list[str], inside: np.ndarray
-    ) -> None:
-        """Remember when each vehicle entered the junction it is inside (internal lanes
-        are named ``:<junction>_<link>_<lane>``): the order of way among controlled
-        vehicles that are both inside one junction (:meth:`_inside`)."""
-        ent = self.entered
-        now = set()
-        for i in np.flatnonzero(inside).tolist():
-            vid = ids[i]
-            junction = lanes[i][1:].rsplit("_", 2)[0]
-            got = ent.get(vid)
-            if got is None or got[0] != junction:
-                ent[vid] = (junction, t)
-            now.add(vid)
-        if len(ent) > len(now):
-            for vid in [x for x in ent if x not in now]:
-                del ent[vid]
 
     def _lights(
         self, ids: Sequence[str], lanes: list[str], end: np.ndarray, ask: list[int]
@@ -396,7 +322,8 @@ class StopLines:
         near = set(np.flatnonzero(zone).tolist())
         if not near:
             return zone, needers
-        self._inside(ids, v, b, dt, lanes, end, reach, sorted(near), D, kind)
+        self.crossings.targets(ids, v, b, dt, lanes, end, reach, sorted(near), D, kind,
+                               self._next_edge)  # fmt: skip
         foes = {i: sim.junction_foes(ids[i], reach[i]) for i in sorted(near)}
         _mirror(foes, ids)
         uniq = sorted({f.foe for fs in foes.values() for f in fs})
@@ -428,138 +355,6 @@ class StopLines:
                 D[i], kind[i] = best, "yield"
                 self.reason[ids[i]] = why
         return zone, needers
-
-    def _inside(
-        self,
-        ids: Sequence[str],
-        v: np.ndarray,
-        b: np.ndarray,
-        dt: float,
-        lanes: list[str],
-        end: np.ndarray,
-        reach: np.ndarray,
-        near: list[int],
-        D: np.ndarray,
-        kind: list[str],
-    ) -> None:
-        """Yield targets where the vehicle's path through the junction (its internal
-        lanes, from where it is or from the end of its lane) crosses the internal lane
-        of a vehicle already inside the junction: it stops ``c = crossing_clearance``
-        before the crossing when that vehicle
-
-        - occupies it (its front within ``c`` of the crossing, its rear not ``c`` past), or
-        - is moving toward it and comes first. Between two controlled vehicles inside
-          the same junction the one that entered it first comes first (a total order,
-          so two of them never wait for each other), unless the later one can no longer
-          stop before the crossing (braking at its own bound). Otherwise by **gap
-          acceptance**: this vehicle goes first only if it has cleared the crossing
-          (its rear ``c`` past it, accelerating at CLEAR_ACCEL) YIELD_GAP_S before the
-          foe arrives ``c`` before it, at ``(d_f - c) / max(v_f, MIN_ARRIVAL_SPEED)``.
-
-        A foe that stands (below MOVING_SPEED) short of the crossing is not in the way:
-        it waits for something else (a light, its own right of way), and a vehicle
-        that waited for it would wait forever. Where the vehicle can no longer stop
-        before the target it goes on (as SUMO's drivers do)."""
-        sim = self.sim
-        paths: dict[int, list[tuple[str, float]]] = {}
-        for i in near:
-            ln = lanes[i]
-            if ln.startswith(":"):
-                start, offset = ln, -(sim.lane_length(ln) - float(end[i]))
-            else:
-                nxt = self._next_edge(ids[i], ln)
-                via = None if nxt is None else sim.via_lane(ln, nxt)
-                if via is None:
-                    continue
-                start, offset = via, float(end[i])
-            legs = []
-            for piece in sim.internal_path(start):
-                if offset > reach[i]:
-                    break  # crossings beyond reach are looked at in a later step
-                legs.append((piece, offset))
-                offset += sim.lane_length(piece)
-            paths[i] = legs
-        on_lane: dict[str, tuple[str, ...]] = {}
-        if sim.vehicle_count() == len(ids):  # every vehicle is controlled: lanes known
-            grouped: dict[str, list[str]] = {}
-            for vid, ln in zip(ids, lanes, strict=True):
-                if ln.startswith(":"):
-                    grouped.setdefault(ln, []).append(vid)
-            for legs in paths.values():
-                for piece, _ in legs:
-                    for f, *_ in self._foes(piece):
-                        on_lane[f] = tuple(grouped.get(f, ()))
-        else:
-            for legs in paths.values():
-                for piece, _ in legs:
-                    for f, *_ in self._foes(piece):
-                        if f not in on_lane:
-                            on_lane[f] = sim.lane_vehicles(f)
-        uniq = sorted({x for vs in on_lane.values() for x in vs})
-        if not uniq:
-            return
-        q_of = dict(zip(uniq, sim.lane_positions(uniq).tolist(), strict=True))
-        v_of = dict(zip(uniq, sim.speeds(uniq).tolist(), strict=True))
-        ent = self.entered
-        b_of = {ids[i]: float(b[i]) for i in paths}
-        for i, legs in paths.items():
-            me, best, why = ids[i], np.inf, ("", "")
-            L_me = sim.length(me)
-            me_in = ent.get(me)
-            for piece, offset in legs:
-                for f, s_me, s_f, clear, body in self._foes(piece):
-                    d_me = offset + s_me
-                    if d_me <= 0.0:
-                        continue  # its front is past this crossing
-                    for foe in on_lane[f]:
-                        if foe == me:
-                            continue
-                        d_f = s_f - q_of[foe]
-                        if d_f > clear:  # the foe has yet to reach it: who is first?
-                            vf = v_of[foe]
-                            if vf < MOVING_SPEED:
-                                continue  # it waits: not in the way
-                            foe_in = ent.get(foe)
-                            if me_in is not None and foe_in is not None and foe_in[0] == me_in[0]:
-                                # both controlled and inside: who entered first; the
-                                # later one yields unless it can no longer stop
-                                later = (foe_in[1], foe) > (me_in[1], me)
-                                stoppable = can_stop(vf, d_f - clear, b_of.get(foe, FOE_BRAKE), dt)
-                                if later and stoppable:
-                                    continue
-                            else:  # gap acceptance: through before it arrives?
-                                t_f = (d_f - clear) / max(vf, MIN_ARRIVAL_SPEED)
-                                t_me = clear_time(d_me + clear + L_me, float(v[i]))
-                                if t_f >= t_me + YIELD_GAP_S:
-                                    continue
-                        elif q_of[foe] - sim.length(foe) >= s_f + clear:
-                            continue  # its rear has cleared the crossing
-                        elif d_f > body and v_of[foe] < MOVING_SPEED:
-                            # it stands short of our path (its front corners clear of
-                            # our side): of two controlled cars inside, the first in goes
-                            foe_in = ent.get(foe)
-                            if (me_in is not None and foe_in is not None
-                                    and foe_in[0] == me_in[0]
-                                    and (foe_in[1], foe) > (me_in[1], me)):  # fmt: skip
-                                continue
-                        if d_me - clear < best:
-                            best = d_me - clear
-                            why = (foe, "crossing " + ("first" if d_f > clear else "occupied"))
-            if np.isfinite(best) and best < D[i] and can_stop(v[i], best, b[i], dt):
-                D[i], kind[i] = best, "yield"
-                self.reason[me] = why
-
-    def _foes(self, piece: str) -> tuple[tuple[str, float, float, float, float], ...]:
-        """The crossing foes of internal lane ``piece`` (``bridge.crossing_foes``), each
-        ``(foe lane, s_ego, s_foe, clearance, body)`` with, in place of the sine, the
-        clearance kept (:func:`crossing_clearance`) and :func:`body_clearance` (cached)."""
-        got = self._xfoes.get(piece)
-        if got is None:
-            got = self._xfoes[piece] = tuple(
-                (f, s_me, s_f, crossing_clearance(sin), body_clearance(sin))
-                for f, s_me, s_f, sin in self.sim.crossing_foes(piece)
-            )
-        return got
 
     def _crossings(
         self,
