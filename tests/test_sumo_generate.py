@@ -237,6 +237,14 @@ def test_bench_city_case_attaches_and_detaches_every_vehicle(tmp_path: Path) -> 
     assert loop["traced_steps"] == loop["vehicle_steps"]  # the two counts agree
     assert np.isfinite(loop["throughput_vs_sumo"]) and loop["throughput_vs_sumo"] > 0
     assert np.isnan(alone["throughput_vs_sumo"])
+    from acc_sumo.sumo.loop import PHASES
+
+    for row in (alone, loop):  # the phases split the stepping loop's time
+        us = np.array([row[f"{p}_us"] for p in PHASES])
+        assert np.isfinite(us).all() and (us >= 0).all()
+        assert row["qp_us"] == pytest.approx(row["control_us"], rel=1e-12)
+        assert us.sum() <= row["loop_us"] * (1 + 1e-9)
+    assert loop["qp_us"] > 0 and loop["observe_us"] > 0 and loop["trace_us"] > 0
     csv = pd.read_csv(out / "bench.csv")
     assert list(csv["network"]) == ["bench_straight", "city_grid_3x3", "city_grid_3x3"]
     run_city_bench(out, grid=grid, steps=5, modes=["sumo_alone"])  # replaces the city rows

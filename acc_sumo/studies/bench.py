@@ -17,7 +17,11 @@ measure those instead. Measured, in
 one run: ``loop_us`` = wall time of the stepping loop / vehicle-steps traced (checked to
 be N x (steps + 1): no vehicle may leave the network during a case) [us per vehicle-step],
 ``control_us`` = the part spent in the controllers (rows + QP), ``sumo_us`` = the part in
-``simulationStep``, and the peak RSS of the process during the run [MB] (taken before the
+``simulationStep``, ``<phase>_us`` the same for each phase of a step (membership,
+observe, check, qp, events, trace, command, sumo, after: :data:`acc_sumo.sumo.loop.PHASES`;
+their sum is the stepping loop but for the loop's own bookkeeping; ``qp_us`` is
+``control_us`` and ``sumo_us`` the sumo phase), and the peak RSS of
+the process during the run [MB] (taken before the
 trace is read back for the checks). The cvxpy path costs ~1 ms per
 vehicle-step and clarabel-batch ~50 us, so they run fewer steps (``cvxpy_budget`` and
 ``batch_budget`` vehicle-steps per case; the ``steps`` column says how many); the cost
@@ -60,7 +64,7 @@ import resource
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -81,6 +85,7 @@ __all__ = [
     "bench_scenario",
     "city_network_name",
     "city_scenario",
+    "phase_us",
     "run_bench",
     "run_case",
     "run_city_bench",
@@ -221,9 +226,19 @@ def run_case(network: str, n: int, mode: str, steps: int, dt: float = 0.1) -> di
         "loop_us": 1e6 * res.timings.get("loop_s", float("nan")) / vs,
         "control_us": 1e6 * res.timings.get("control_s", float("nan")) / vs,
         "sumo_us": 1e6 * res.timings.get("sumo_step_s", float("nan")) / vs,
+        **phase_us(res.timings, vs),
         "peak_rss_mb": rss,
         "trace_mb": trace_mb,
     }
+
+
+def phase_us(timings: Mapping[str, float], vehicle_steps: int) -> dict[str, float]:
+    """Cost of each phase of a step (:data:`acc_sumo.sumo.loop.PHASES`) per
+    vehicle-step [us]: ``<phase>_us`` columns (NaN where the run did not record it)."""
+    from acc_sumo.sumo.loop import PHASES
+
+    return {f"{p}_us": 1e6 * timings.get(f"phase_{p}_s", float("nan")) / vehicle_steps
+            for p in PHASES}  # fmt: skip
 
 
 def _fresh(args: tuple[str, int, str, int, float]) -> dict[str, Any]:
@@ -341,6 +356,7 @@ def run_city_case(
         "loop_us": 1e6 * loop_s / vs,
         "control_us": 1e6 * res.timings.get("control_s", float("nan")) / vs,
         "sumo_us": 1e6 * res.timings.get("sumo_step_s", float("nan")) / vs,
+        **phase_us(res.timings, vs),
         "peak_rss_mb": rss,
         "trace_mb": trace_mb,
         "vehicles_mean": float(running[late].mean()) if late.any() else float("nan"),

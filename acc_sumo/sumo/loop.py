@@ -99,6 +99,12 @@ __all__ = [
 #: why a run's loop stopped: it reached the horizon, an error ended it, every traced
 #: vehicle had left the network, or no controlled vehicle moved for gridlock_after s
 END_REASONS = ("horizon", "error", "all_left", "gridlock")
+#: the phases of a step whose wall time a run records (``timings["phase_<name>_s"]``):
+#: membership (attach / detach), observe (read SUMO, stop lines, junction conflicts),
+#: check (applied commands, speed modes, gridlock), qp (the controllers), events,
+#: trace, command (the setters), sumo (``simulationStep``), after (collisions, teleports)
+PHASES = ("membership", "observe", "check", "qp", "events", "trace", "command", "sumo",
+          "after")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -196,6 +202,7 @@ class _Loop:
         self.commander = Commander(sim, self.dt, ev)
         self.events = EventTracker(ev, self.infos)
         self.t_sumo = self.t_ctrl = 0.0
+        self.phase_s = dict.fromkeys(PHASES, 0.0)  # wall time per phase [s]
         self._roster: Roster | None = None
         #: [[control]] tables or a scenario source: vehicles join and leave during the run
         self.dynamic_demand = bool(spec.control) or spec.source is not None
@@ -329,6 +336,8 @@ class _Loop:
         getters and setters plus array arithmetic over the roster's index sets.
         """
         t = self.spec.begin + k * self.dt
+        ph, clock = self.phase_s, _time.perf_counter
+        t0 = clock()
         if self.selector is not None:
             self.membership(t)
         if self.members or self.scripted:
@@ -341,28 +350,43 @@ class _Loop:
                 gone_set = set(gone)
                 self.traced = [v for v in self.traced if v not in gone_set]
             self.scripted = [v for v in self.scripted if v in alive]
+        t1 = clock()
+        ph["membership"] += t1 - t0
         obs = self.observer.observe(t, self.roster(), self.scripted)
+        t0 = clock()
+        ph["observe"] += t0 - t1
         self.commander.check(t, obs.speed_of)
         self._junction_modes(obs)
         if self._gridlock(t, obs):
             return None
-        t0 = _time.perf_counter()
+        t1 = clock()
+        ph["check"] += t1 - t0
         out = solve_groups(obs, self.controllers)
-        self.t_ctrl += _time.perf_counter() - t0
+        t0 = clock()
+        ph["qp"] += t0 - t1
+        self.t_ctrl += t0 - t1
         if out.error is not None:
             self.ev.add(t, ",".join(out.failed), "controller_error", detail=out.error)
             return out.error
         a = accelerations(obs, out)
         self.events.step(obs, out)
+        t1 = clock()
+        ph["events"] += t1 - t0
         self._record(obs, out, a)
+        t0 = clock()
+        ph["trace"] += t0 - t1
         if last:
             return None
         self.commander.send(obs, a)
-        t0 = _time.perf_counter()
+        t1 = clock()
+        ph["command"] += t1 - t0
         collisions = self.sim.step()
-        self.t_sumo += _time.perf_counter() - t0
+        t0 = clock()
+        ph["sumo"] += t0 - t1
+        self.t_sumo += t0 - t1
         self.events.collisions(t + self.dt, collisions)
         self.events.teleports(t + self.dt, self.sim.teleporting_ids())
+        ph["after"] += clock() - t0
         return None
 
     def _junction_modes(self, obs: Observation) -> None:
@@ -527,7 +551,12 @@ def run_scenario(
         _time.perf_counter() - wall0,
         error,
         counts,
-        {"sumo_step_s": loop.t_sumo, "control_s": loop.t_ctrl, "loop_s": t_loop},
+        {
+            "sumo_step_s": loop.t_sumo,
+            "control_s": loop.t_ctrl,
+            "loop_s": t_loop,
+            **{f"phase_{k}_s": v for k, v in loop.phase_s.items()},
+        },
         end_reason,
         dict(loop.left),
         tripinfo_path=outputs.tripinfo_path,
