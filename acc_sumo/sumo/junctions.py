@@ -200,25 +200,26 @@ class Crossings:
                 legs.append((piece, offset))
                 offset += sim.lane_length(piece)
             paths[i] = legs
+        pieces = {piece for legs in paths.values() for piece, _ in legs}
+        foe_lanes = {rec[0] for piece in pieces for rec in self._foes(piece)}
         on_lane: dict[str, tuple[str, ...]] = {}
         if sim.vehicle_count() == len(ids):  # every vehicle is controlled: lanes known
             grouped: dict[str, list[str]] = {}
             for vid, ln in zip(ids, lanes, strict=True):
-                if ln.startswith(":"):
+                if ln in foe_lanes:
                     grouped.setdefault(ln, []).append(vid)
-            for legs in paths.values():
-                for piece, _ in legs:
-                    for f, *_ in self._foes(piece):
-                        on_lane[f] = tuple(grouped.get(f, ()))
+            on_lane = {f: tuple(vs) for f, vs in grouped.items()}
         else:
-            for legs in paths.values():
-                for piece, _ in legs:
-                    for f, *_ in self._foes(piece):
-                        if f not in on_lane:
-                            on_lane[f] = sim.lane_vehicles(f)
+            for f in foe_lanes:
+                got = sim.lane_vehicles(f)
+                if got:
+                    on_lane[f] = got
         uniq = sorted({x for vs in on_lane.values() for x in vs})
         if not uniq:
             return
+        #: per piece, only its crossings with an occupied foe lane
+        occupied = {piece: [rec for rec in self._foes(piece) if rec[0] in on_lane]
+                    for piece in pieces}  # fmt: skip
         q_of = dict(zip(uniq, sim.lane_positions(uniq).tolist(), strict=True))
         v_of = dict(zip(uniq, sim.speeds(uniq).tolist(), strict=True))
         ent = self.entered
@@ -228,7 +229,7 @@ class Crossings:
             L_me = sim.length(me)
             me_in = ent.get(me)
             for piece, offset in legs:
-                for f, s_me, s_f, clear, body in self._foes(piece):
+                for f, s_me, s_f, clear, body in occupied[piece]:
                     d_me = offset + s_me
                     if d_me <= 0.0:
                         continue  # its front is past this crossing
