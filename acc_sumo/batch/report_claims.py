@@ -79,6 +79,19 @@ def _pairs(per: pd.DataFrame, keys: list[str], a: str, b: str) -> tuple[pd.DataF
     return ok, int(both["collided_a"].sum()), int(both["collided_b"].sum())
 
 
+def _compare_all(
+    per: pd.DataFrame, keys: list[str], a: str, others: list[str], col: str, unit: str
+) -> tuple[list[str], int, int]:
+    """:func:`_compare` of ``a`` with each of ``others``: the sentences, and the pairs
+    where ``a`` > the other and the number of pairs, summed."""
+    texts, wins, n = [], 0, 0
+    for b in others:
+        t, w, k = _compare(per, keys, a, b, col, unit)
+        texts.append(t)
+        wins, n = wins + w, n + k
+    return texts, wins, n
+
+
 def _compare(
     per: pd.DataFrame, keys: list[str], a: str, b: str, col: str, unit: str
 ) -> tuple[str, int, int]:
@@ -140,11 +153,7 @@ def claims(data: ReportData) -> list[Claim]:
         ))
     ames = [roles[k] for k in ("ames-optimal", "ames-conservative") if k in roles]
     if p is not None and ames and "time_near_v_d_s" in per.columns:
-        texts, wins, n = [], 0, 0
-        for a in ames:
-            t, w, k = _compare(per, keys, p, a, "time_near_v_d_s", "s")
-            texts.append(t)
-            wins, n = wins + w, n + k
+        texts, wins, n = _compare_all(per, keys, p, ames, "time_near_v_d_s", "s")
         out.append((
             "The paper's QP tracks v_d for longer than Ames et al.'s optimal and conservative "
             "CBFs before departing from it for safety (time with |v_f - v_d| < tol).",
@@ -152,11 +161,7 @@ def claims(data: ReportData) -> list[Claim]:
         ))
     all_ames = [roles[k] for k in roles if k.startswith("ames")]
     if p is not None and all_ames and "energy_a2" in per.columns:
-        texts, wins, n = [], 0, 0
-        for a in all_ames:
-            t, w, k = _compare(per, keys, p, a, "energy_a2", "m^2/s^3")
-            texts.append(t)
-            wins, n = wins + w, n + k
+        texts, wins, n = _compare_all(per, keys, p, all_ames, "energy_a2", "m^2/s^3")
         out.append((
             "The paper's QP uses more control effort (integral of (u/M)^2) than Ames et al.'s "
             "CBF-QPs.", "; ".join(texts), _verdict(wins, n),

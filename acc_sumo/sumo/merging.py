@@ -28,6 +28,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from acc_sumo.sumo.bridge import SumoBridge
+from acc_sumo.sumo.junctions import can_stop
 from acc_sumo.sumo.trace import EventLog
 
 __all__ = ["REROUTE_AFTER_S", "LaneEnds", "target_lane"]
@@ -92,8 +93,7 @@ class LaneEnds:
                 continue
             j = max(behind, key=lambda k: (float(pos[k]), ids[k]))
             d = p_n - self.sim.length(me) - float(pos[j])
-            vj = float(v[j])
-            if d < D[j] and vj * dt + vj * vj / (2.0 * float(b[j])) <= d:  # it can stop
+            if d < D[j] and can_stop(v[j], d, b[j], dt):
                 D[j], kind[j] = d, "merge"
                 reason[ids[j]] = (me, "lets in")
 
